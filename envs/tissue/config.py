@@ -12,7 +12,7 @@ import numpy as np
 
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 
-__all__ = ["BladeConfig", "TissueConfig"]
+__all__ = ["BladeConfig", "FractureConfig", "TissueConfig"]
 
 
 def _pos(name: str, v: float, allow_zero: bool = False) -> float:
@@ -72,6 +72,36 @@ class BladeConfig:
 
 
 @dataclass(frozen=True)
+class FractureConfig:
+    """Cutting by node release on a zero-thickness cut plane under the blade (docs/cutting.md).
+
+    tau_c : critical Tresca (maximum shear) stress (sigma_max - sigma_min)/2 that initiates the
+        cut at the surface, Pa, > 0 (default 25 kPa: cross-fibre raw muscle).
+    G_c : fracture energy per unit crack area, J/m^2, > 0 (default 500: meat, mid-range). The
+        blade edge pays it where it separates the tissue (the edge process zone); a crack-front
+        node pair ahead of the edge is also released when its energy release rate
+        G_I + G_II + G_III (virtual crack closure) reaches G_c.
+    slicing_law : "atkins" (default): the edge's cutting force follows its relative velocity
+        (press and slice, Atkins, Xu and Jeronimidis 2004): G_c/(1+xi^2) against pressing and
+        xi G_c/(1+xi^2) against slicing at slice-push ratio xi = v_x/v_z; "none": G_c against
+        pressing whatever the slicing (slicing then acts through friction only).
+    process_zone_length : edge travel into fresh tissue over which the cutting force builds up
+        to its steady value, m, > 0 (default 50 um, twice the default edge radius).
+    """
+
+    tau_c: float = 25e3
+    G_c: float = 500.0
+    slicing_law: str = "atkins"
+    process_zone_length: float = 50e-6
+
+    def __post_init__(self) -> None:
+        _pos("fracture.tau_c", self.tau_c)
+        _pos("fracture.G_c", self.G_c)
+        _pos("fracture.process_zone_length", self.process_zone_length)
+        _choice("fracture.slicing_law", self.slicing_law, ("atkins", "none"))
+
+
+@dataclass(frozen=True)
 class TissueConfig:
     """Geometry, mesh, materials, supports and contact settings of the cross-section model.
 
@@ -98,6 +128,10 @@ class TissueConfig:
     exceeds ``substep_travel * h_cut`` is split internally into equal substeps (at most ``max_substeps``;
     0 disables), so that contact onset, stick-slip and the energy account stay resolved.
     ``initial_pose`` (y, z) of the blade at reset, m (None = above the cut path, 1 mm clear).
+    ``fracture``: a :class:`FractureConfig` makes the tissue cuttable along y = ``cut_y`` (the
+    mesh gets a tied zero-thickness cut plane there); None (default) = no cutting, no cut plane.
+    Cutting needs uniform tissue rows (``tissue_growth`` = 1) and an element size that resolves
+    the blade flanks and the layer: h_cut <= min(blade.thickness / 2, tissue_thickness / 8).
     """
 
     width: float = 15e-3
@@ -128,6 +162,7 @@ class TissueConfig:
     substep_travel: float = 0.5
     max_substeps: int = 200
     initial_pose: tuple[float, float] | None = None
+    fracture: FractureConfig | None = None
 
     def __post_init__(self) -> None:
         for name in ("width", "tissue_thickness", "h_cut", "band_halfwidth", "h_max",
@@ -176,6 +211,21 @@ class TissueConfig:
             p = np.asarray(self.initial_pose, dtype=float)
             if p.shape != (2,) or not np.all(np.isfinite(p)):
                 raise ValueError("initial_pose must be two finite numbers (y, z)")
+        if self.fracture is not None:
+            if not isinstance(self.fracture, FractureConfig):
+                raise ValueError("fracture must be a FractureConfig or None")
+            if self.blade is None:
+                raise ValueError("fracture needs a blade")
+            if self.tissue_growth != 1.0:
+                raise ValueError("fracture needs uniform tissue rows along the cut path "
+                                 f"(tissue_growth = 1), got tissue_growth={self.tissue_growth!r}")
+            bound = min(0.5 * self.blade.lateral_size, self.tissue_thickness / 8.0)
+            if self.h_cut * self.depth_ratio > bound * (1.0 + 1e-9):
+                raise ValueError(
+                    f"h_cut * depth_ratio = {self.h_cut * self.depth_ratio!r} m is too coarse for "
+                    f"cutting: it must be <= min(blade size / 2, tissue_thickness / 8) = {bound!r} m "
+                    "(the flanks and the layer must span several elements for the crack-front "
+                    "energy release rate to be resolved)")
 
     @property
     def y_cut(self) -> float:

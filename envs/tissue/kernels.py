@@ -569,9 +569,9 @@ def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, ha
     u_ip_c = u_ip.copy()
     if full:
         fy = np.zeros(nc)
-        for i in range(m):
-            fy[2 * slots[i]] = f[i, 0]
-            fy[2 * slots[i] + 1] = f[i, 1]
+        for i in range(m):  # (+=: a node may appear twice, with a contact and a tie force)
+            fy[2 * slots[i]] += f[i, 0]
+            fy[2 * slots[i] + 1] += f[i, 1]
         y = cols_ip @ fy
     else:  # many cached nodes far from the blade: use the subset
         s2 = np.empty(2 * m, dtype=np.int64)
@@ -593,7 +593,7 @@ def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, ha
     if ap_load:  # (no x force, e.g. pressing: K^-1 f_x = 0 exactly, skip the product)
         fx = np.zeros(cols_ap.shape[1])
         for i in range(m):
-            fx[slots[i]] = f[i, 2]
+            fx[slots[i]] += f[i, 2]
         if full:
             ya = cols_ap @ fx
         else:

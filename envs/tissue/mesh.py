@@ -30,6 +30,7 @@ __all__ = [
     "boundary_edges",
     "node_tributary_length",
     "kerf_elements",
+    "split_cut_line",
 ]
 
 TISSUE = 0
@@ -115,11 +116,14 @@ def graded_sizes(length: float, h_start: float, h_max: float, growth: float) -> 
 def band_axis(x0: float, x1: float, centre: float, half_band: float, h: float, h_max: float,
               growth: float) -> NDArray[np.float64]:
     """Grid coordinates on [x0, x1] (m): uniform size ~h on the band |x - centre| <= half_band,
-    geometrically graded (ratio ``growth``, capped at ``h_max``) outside it."""
+    geometrically graded (ratio ``growth``, capped at ``h_max``) outside it. ``centre`` is always
+    a grid line (each half of the band holds a whole number of elements), so a cut path there
+    runs along element edges."""
     b0 = max(x0, centre - half_band)
     b1 = min(x1, centre + half_band)
-    n_band = max(1, int(np.ceil((b1 - b0) / h - 1e-9)))
-    band = np.linspace(b0, b1, n_band + 1)
+    n0 = max(1, int(np.ceil((centre - b0) / h - 1e-9)))
+    n1 = max(1, int(np.ceil((b1 - centre) / h - 1e-9)))
+    band = np.concatenate([np.linspace(b0, centre, n0 + 1), np.linspace(centre, b1, n1 + 1)[1:]])
     left = graded_sizes(b0 - x0, h, h_max, growth)
     right = graded_sizes(x1 - b1, h, h_max, growth)
     left_pts = b0 - np.cumsum(left)[::-1]
@@ -200,3 +204,34 @@ def kerf_elements(mesh: Mesh, y_centre: float, half_width: float, depth: float =
     centroid = mesh.nodes[mesh.elements].mean(axis=1)
     return ((np.abs(centroid[:, 0] - y_centre) < half_width) & (centroid[:, 1] < depth)
             & (mesh.layer == TISSUE))
+
+
+def split_cut_line(mesh: Mesh, y_line: float, n_rows: int) -> tuple[Mesh, NDArray[np.int64],
+                                                                     NDArray[np.int64]]:
+    """Duplicate the nodes of the grid line y = ``y_line`` in its top ``n_rows`` rows of nodes
+    (z = 0 down to, not including, node row ``n_rows``: the tissue-bone interface when
+    ``n_rows`` is the number of tissue rows), giving a zero-thickness cut plane.
+
+    Elements left of the line keep the original ("L") nodes, elements right of it get the new
+    copies ("R", appended after the existing nodes). Nodes at and below row ``n_rows`` are shared,
+    so the two halves stay joined there (bone is never split). Returns (split mesh, L (n_rows,),
+    R (n_rows,)), both ordered from the surface down.
+    """
+    if mesh.zs.size == 0:
+        raise ValueError("split_cut_line needs a structured mesh (with grid lines ys, zs)")
+    i = np.flatnonzero(np.isclose(mesh.ys, y_line, rtol=0.0, atol=1e-12 + 1e-9 * np.ptp(mesh.ys)))
+    if i.size != 1 or i[0] in (0, mesh.ys.size - 1):
+        raise ValueError(f"the cut line y = {y_line!r} m must be an interior grid line of the mesh")
+    if not 1 <= n_rows < mesh.zs.size:
+        raise ValueError(f"n_rows must lie in [1, {mesh.zs.size - 1}], got {n_rows!r}")
+    ny = mesh.ys.size
+    L = np.arange(n_rows, dtype=np.int64) * ny + int(i[0])
+    R = mesh.n_nodes + np.arange(n_rows, dtype=np.int64)
+    nodes = np.vstack([mesh.nodes, mesh.nodes[L]])
+    elements = mesh.elements.copy()
+    right = mesh.nodes[mesh.elements].mean(axis=1)[:, 0] > y_line
+    remap = np.arange(mesh.n_nodes, dtype=np.int64)
+    remap[L] = R
+    elements[right] = remap[elements[right]]
+    split = Mesh(nodes=nodes, elements=elements, layer=mesh.layer, ys=mesh.ys, zs=mesh.zs)
+    return split, L, R

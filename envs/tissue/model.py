@@ -37,15 +37,20 @@ from envs.tissue.blade import blade_core
 from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, solve_contact
 from envs.tissue.element import D_G, M_VEC, element_matrices
+from envs.tissue.fracture import energy_release_rate, process_zone_update
 from envs.tissue.kernels import (candidate_gaps, contact_account, contact_gather, contact_scatter,
-                                 edge_normals, history_rhs, history_update)
+                                 edge_normals, gather_compliance, history_rhs, history_update)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
-                              node_tributary_length, structured_mesh)
+                              node_tributary_length, split_cut_line, structured_mesh)
 from envs.tissue.solver import SPDSolver, sweep_order
+from envs.tissue.ties import (constraint_blocks, constraint_factor, constraint_multipliers,
+                              pair_constraints)
 
 __all__ = ["TissueModel", "StepResult", "Energies", "ModelState", "build_mesh",
-           "ContactConvergenceError"]
+           "ContactConvergenceError", "XI_MAX"]
+
+XI_MAX = 10.0  # cap of the slice-push ratio in the edge law (F_n = G_c / (1 + xi^2) < 1% G_c)
 
 
 def build_mesh(cfg: TissueConfig) -> Mesh:
@@ -65,6 +70,9 @@ class Energies:
     viscous : dissipated in the Maxwell dashpots. friction : dissipated by Coulomb sliding.
     penalty : the part of ``stored`` held by the contact penalty springs.
     removed : energy carried away by removed (eroded) elements.
+    fracture : dissipated by cutting: the energy released at each advance of the cut front
+        (node release), measured as the drop of the account over the instantaneous
+        re-equilibration that follows it, plus the work of the slicing edge law.
     """
 
     external_work: float = 0.0
@@ -73,11 +81,13 @@ class Energies:
     friction: float = 0.0
     penalty: float = 0.0
     removed: float = 0.0
+    fracture: float = 0.0
 
     @property
     def balance_error(self) -> float:
-        """external_work - (stored + viscous + friction + removed), J."""
-        return self.external_work - (self.stored + self.viscous + self.friction + self.removed)
+        """external_work - (stored + viscous + friction + fracture + removed), J."""
+        return self.external_work - (self.stored + self.viscous + self.friction + self.fracture
+                                     + self.removed)
 
 
 @dataclass(frozen=True)
@@ -92,6 +102,11 @@ class StepResult:
     n_contact : contact nodes. iterations : contact Newton iterations. energies : account
     after the step (evaluated on first access; until then the result holds references to that
     step's displacement vectors). force_per_length : (3,) N/m.
+    cut_depth : depth of the cut front below the original surface, m (0 without cutting).
+    remaining_thickness : tissue left between the blade edge and the bone (or rigid base), m
+        (tissue_thickness - edge depth; negative once the edge is below the interface).
+    released : cut-front node pairs released in this step.
+    energy_release_rate : (4,) (G_I, G_II, G_III, G_slice) at the cut front after the step, J/m^2.
     """
 
     time: float
@@ -104,6 +119,10 @@ class StepResult:
     n_contact: int
     iterations: int
     force_per_length: NDArray[np.float64]
+    cut_depth: float
+    remaining_thickness: float
+    released: int
+    energy_release_rate: NDArray[np.float64]
     account: dict = field(repr=False, compare=False)
 
     @property
@@ -180,6 +199,18 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
+        self.tie = None  # (tie version, Cholesky factor of the tie system S)
+
+
+def node_vectors(S: NDArray[np.int64], u_ip: NDArray[np.float64], u_ap: NDArray[np.float64],
+           has_ap: bool) -> NDArray[np.float64]:
+    """(m, 3) components (y, z, x) of the nodal vectors u_ip / u_ap at the nodes S (node-major,
+    as in the contact solve)."""
+    out = np.zeros((S.size, 3))
+    out[:, 0], out[:, 1] = u_ip[2 * S], u_ip[2 * S + 1]
+    if has_ap:
+        out[:, 2] = u_ap[S]
+    return out
 
 
 class TissueModel:
@@ -203,7 +234,26 @@ class TissueModel:
         if not isinstance(config, TissueConfig):
             raise ValueError("config must be a TissueConfig")
         self.config = config
+        self.fracture = config.fracture
+        if self.fracture is not None and mesh is not None:
+            raise ValueError("a cuttable model (config.fracture) builds its own mesh: mesh must be None")
         self.mesh = build_mesh(config) if mesh is None else mesh
+        # cut plane: node pairs (L, R) on y = y_cut from the surface down to the interface row
+        self._tie_L = self._tie_R = np.zeros(0, dtype=np.int64)
+        if self.fracture is not None:
+            n_rows = int(np.searchsorted(self.mesh.zs, config.tissue_thickness * (1.0 - 1e-9)))
+            self.mesh, self._tie_L, self._tie_R = split_cut_line(self.mesh, config.y_cut, n_rows)
+        self._line_row = np.full(self.mesh.n_nodes, -1, dtype=np.int64)  # row on the cut line
+        n_pairs = self._tie_L.size
+        if n_pairs:
+            self._line_row[self._tie_L] = np.arange(n_pairs)
+            self._line_row[self._tie_R] = np.arange(n_pairs)
+            below = self._tie_L[-1] + self.mesh.ys.size  # the shared node at the interface
+            self._line_row[below] = n_pairs
+            self._row_z = self.mesh.zs[:n_pairs + 1].copy()
+        self._tied = np.ones(n_pairs, dtype=bool)
+        self._tie_version = 0  # bumped whenever the tie set or the surface changes
+        self._pair_elems: dict[int, NDArray[np.int64]] = {}
         if not config.has_bone and np.any(self.mesh.layer == BONE):
             raise ValueError("foundation='rigid' but the mesh has bone elements")
         self.prony = ShearProny.from_material(config.material)
@@ -227,7 +277,8 @@ class TissueModel:
         if config.blade is not None:
             b = config.blade
             r_edge = b.edge_radius
-            if b.kind == "wedge":
+            # (a cuttable model keeps the physical edge: it meets the cut-plane nodes head on)
+            if b.kind == "wedge" and self.fracture is None:
                 r_edge = min(max(b.edge_radius, config.contact_edge_radius * config.h_cut),
                              0.45 * b.thickness)
             self.contact_edge_radius = r_edge  # m, the edge radius used by contact
@@ -304,10 +355,30 @@ class TissueModel:
         self._cons_ap = np.flatnonzero(con_ap)
         self._pos_ap = np.full(self.n_ap, -1, dtype=np.int64)
         self._pos_ap[self._free_ap] = np.arange(self._free_ap.size)
-        # contact candidates: boundary nodes of the active mesh that can move
+        self._factors: dict[float, _Factor] = {}
+        self._update_surface()
+
+    def _update_surface(self) -> None:
+        """Contact candidates (boundary nodes of the active mesh that can move, the faces of the
+        cut so far included, the still tied part of the cut plane excluded) and their penalty
+        stiffnesses."""
+        act, lay, used, con_ip = self._active, self.mesh.layer, self._used, self._con_ip
+        p = self.prony
         edges = boundary_edges(self.mesh.elements, act)
+        if self._tie_L.size:
+            r0, r1 = self._line_row[edges[:, 0]], self._line_row[edges[:, 1]]
+            on_line = (r0 >= 0) & (r1 >= 0) & (np.abs(r0 - r1) == 1)
+            tied_face = on_line & self._tied[np.minimum(np.minimum(r0, r1), self._tied.size - 1)]
+            edges = edges[~tied_face]
         self._trib = node_tributary_length(self.mesh.nodes, edges)
         bnodes = np.unique(edges.ravel())
+        if self._tie_L.size:
+            # the joined cut plane ahead of the front is a contact surface too, as if cut: the
+            # blade edge meets it only if it slips past the front node, and must not pass
+            ahead = np.concatenate([self._tie_L[self._tied], self._tie_R[self._tied]])
+            da = np.diff(self._row_z)[self._line_row[ahead]]
+            self._trib[ahead] = np.maximum(self._trib[ahead], 0.5 * da)
+            bnodes = np.union1d(bnodes, ahead)
         movable = ~(con_ip[2 * bnodes] & con_ip[2 * bnodes + 1])
         self._cand = bnodes[movable & used[bnodes]]
         # per-node local size, contact modulus and bone flag
@@ -327,7 +398,8 @@ class TissueModel:
         kn = self.config.penalty_factor * self._M_node / self._h_node * self._trib
         self._kn = kn
         self._kt = self.config.friction_stiffness_ratio * kn
-        self._factors: dict[float, _Factor] = {}
+        self._tie_version += 1  # the cached tie systems are stale
+        self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------------ factorization
     def _factor(self, dt: float) -> _Factor:
@@ -421,12 +493,21 @@ class TissueModel:
         self._ft_prev = np.zeros(self.n_nodes)
         self._time = 0.0
         self._E = dict(external_work=0.0, viscous=0.0, friction=0.0, removed=0.0, penalty=0.0,
-                       stored=0.0)
+                       stored=0.0, fracture=0.0)
         self._f_tissue_prev = np.zeros(3)
         self._fo_prev = 0.0  # rigid-foundation obstacle force (z), N/m
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
+        self._tie_force = np.zeros((self._tie_L.size, 3))  # constraint force on R (y, z, x), N/m
+        self._bone_time = math.nan
+        self._xi = 0.0  # slice-push ratio of the last step
+        # edge process zone: (cut depth m, F_n N/m, F_x N/m, elastic energy J/m)
+        self._pz = np.zeros(4)
+        self._split_depth = 0.0  # depth reached by releases ahead of the edge, m
+        if not self._tied.all():
+            self._tied[:] = True
+            self._update_surface()
         self.reset_timing()
 
     def reset_timing(self) -> None:
@@ -448,8 +529,13 @@ class TissueModel:
         # contact iteration start (a solver cache, kept so that a restored run repeats bit-for-bit)
         arrays["jinv"] = None if self._jinv is None else self._jinv.copy()
         arrays["jinv_nodes"] = self._jinv_nodes.copy()
+        arrays["tied"] = self._tied.copy()
+        arrays["tie_force"] = self._tie_force.copy()
+        arrays["pz"] = self._pz.copy()
         scalars = {"time": self._time, "E": asdict(self.energies), "fo_prev": self._fo_prev,
-                   "ap_quiet": self._ap_quiet, "any_prescribed": self._any_prescribed}
+                   "ap_quiet": self._ap_quiet, "any_prescribed": self._any_prescribed,
+                   "bone_time": self._bone_time, "xi": self._xi,
+                   "split_depth": self._split_depth}
         return ModelState(arrays=arrays, scalars=copy.deepcopy(scalars), active=self._active.copy())
 
     def restore(self, state: ModelState) -> None:
@@ -457,6 +543,14 @@ class TissueModel:
         if not np.array_equal(state.active, self._active):
             self._active = state.active.copy()
             self._rebuild()
+        if not np.array_equal(state.arrays["tied"], self._tied):
+            self._tied = state.arrays["tied"].copy()
+            self._update_surface()
+        self._tie_force = state.arrays["tie_force"].copy()
+        self._bone_time = float(state.scalars["bone_time"])
+        self._xi = float(state.scalars["xi"])
+        self._split_depth = float(state.scalars["split_depth"])
+        self._pz = state.arrays["pz"].copy()
         for name, blk in (("ip", self._ip), ("ap", self._ap)):
             for k in blk.state_keys():
                 setattr(blk, k, state.arrays[f"{name}.{k}"].copy())
@@ -563,24 +657,99 @@ class TissueModel:
                 raise ValueError("prescribed must be (indices, values) of equal length")
             p_start = full[p_idx]
         res = None
-        iters = 0
+        iters = released = 0
         for k in range(1, n_sub + 1):
             s = k / n_sub
             presc = None if p_idx is None else (p_idx, p_start + s * (p_end - p_start))
             res = self._advance_retry(dt / n_sub, start + s * (end - start), velocity, presc, depth)
             iters += res.iterations
-        return replace(res, iterations=iters)
+            released += res.released
+        return replace(res, iterations=iters, released=released)
 
     def _advance_retry(self, dt, pose, velocity, prescribed, depth) -> StepResult:
         """_advance; if contact does not converge, cut the step in two (up to 6 times)."""
         uP = (self._ip.uP.copy(), self._ap.uP.copy(), self._any_prescribed)
         try:
-            return self._advance(dt, pose, velocity, prescribed)
+            res = self._advance(dt, pose, velocity, prescribed)
         except ContactConvergenceError:
             if depth >= 6 or self.config.blade is None:
                 raise
             self._ip.uP, self._ap.uP, self._any_prescribed = uP
             return self._split(dt, pose, velocity, prescribed, 2, depth + 1)
+        return self._propagate(res) if self.fracture is not None else res
+
+    def _slice_ratio(self, vx: float, vz: float) -> float:
+        """Slice-push ratio xi = v_x / v_z of the edge, signed like v_x; capped at
+        +-``XI_MAX`` (pure slicing, v_z <= 0, gives the cap)."""
+        if vx == 0.0:
+            return 0.0
+        if vz <= abs(vx) / XI_MAX:
+            return math.copysign(XI_MAX, vx)
+        return vx / vz
+
+    def _opening(self, j: int) -> NDArray[np.float64]:
+        """(3,) displacement jump u_R - u_L (y, z, x) of cut-plane pair j, m."""
+        L, R = self._tie_L[j], self._tie_R[j]
+        u = self._ip.u
+        d = np.array([u[2 * R] - u[2 * L], u[2 * R + 1] - u[2 * L + 1], 0.0])
+        if self.n_ap:
+            d[2] = self._ap.u[R] - self._ap.u[L]
+        return d
+
+    def _pair_elements(self, j: int) -> NDArray[np.int64]:
+        """Elements around cut-plane pair j (the Tresca check of its release)."""
+        if j not in self._pair_elems:
+            pair = [self._tie_L[j], self._tie_R[j]]
+            self._pair_elems[j] = np.flatnonzero(np.isin(self.mesh.elements, pair).any(axis=1))
+        return self._pair_elems[j]
+
+    def _propagate(self, res: StepResult) -> StepResult:
+        """Advance the cut front while a release criterion holds, after a converged step.
+
+        The front pair (the first still joined pair of the cut plane) is released
+        * by the edge: when the Tresca stress of an element around it reaches tau_c and, below the
+          surface pair, the blade touches it (initiation at the surface, then the edge keeps
+          separating the tissue it reaches; its fracture energy is paid by the edge process
+          zone);
+        * ahead of the edge: when its energy release rate G_I + G_II + G_III (virtual crack
+          closure from its constraint force and the opening behind it) reaches G_c.
+        Each release is followed by an instantaneous re-equilibration with the blade held
+        (dt -> 0: the unrelaxed response, time not advanced); the energy it releases is booked
+        as fracture for a release ahead of the edge and as ``removed`` (the discrete tie under
+        the edge, whose fracture energy the process zone already paid) for one by the edge. The
+        new front is then checked again."""
+        fr = self.fracture
+        released, iters = 0, res.iterations
+        G = np.zeros(4)
+        while self._tied.any():
+            j = int(np.argmax(self._tied))
+            G[:] = 0.0
+            G[3] = self._pz[1] * (1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else self._pz[1]
+            touched = j == 0 or self._ip.f_c[2 * self._tie_L[j] + 1] + self._ip.f_c[2 * self._tie_R[j] + 1] > 0.0
+            by_edge = touched and float(self.tresca(self._pair_elements(j)).max()) >= fr.tau_c
+            ahead = False
+            if j > 0 and not by_edge:
+                da = self._row_z[j + 1] - self._row_z[j]
+                G[:3] = energy_release_rate(self._tie_force[j], self._opening(j - 1), da)
+                ahead = float(G[:3].sum()) >= fr.G_c
+            if not (by_edge or ahead):
+                break
+            self._tied[j] = False
+            self._tie_force[j] = 0.0
+            self._update_surface()
+            err0 = self.energies.balance_error
+            t = self._time
+            res = self._advance(0.0, None, None, None)
+            self._time = t
+            self._E["removed" if by_edge else "fracture"] += self.energies.balance_error - err0
+            if ahead:
+                self._split_depth = self._row_z[j + 1]
+            released += 1
+            iters += res.iterations
+        if not self._tied.any():
+            G[:] = 0.0
+        return replace(res, released=released, iterations=iters, energy_release_rate=G.copy(),
+                       cut_depth=self.cut_depth, account=dict(self._E))
 
     def jump(self, pose: ArrayLike | None = None,
              prescribed: tuple[ArrayLike, ArrayLike] | None = None) -> StepResult:
@@ -588,15 +757,52 @@ class TissueModel:
         a step load of a relaxation test. No slicing advance."""
         return self._advance(0.0, pose, None, prescribed)
 
-    def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt):
+    def _apply_forces(self, fac: _Factor, u_ip, u_ap, slots, forces, blade):
+        """u + K^-1 f for nodal forces ``forces`` (k, 3) (y, z, x; N/m) on the cached ``slots``,
+        and the screen of the contact candidates against ``blade`` (see contact_scatter)."""
+        if self.config.blade is None:
+            V, NR, r, cand = np.zeros((1, 2)), np.zeros((1, 2)), 0.0, self._no_nodes
+        else:
+            V, NR, r, cand = self._verts, self._nr, self._r, self._cand
+        return contact_scatter(u_ip, u_ap, forces, slots, fac.cols_ip, fac.cols_ap, self._free_ip,
+                               self._free_ap, bool(self.n_ap), cand,
+                               np.ones(cand.size, dtype=bool), self.mesh.nodes, blade[0],
+                               blade[1], V, NR, r)[:2]
+
+    def _tie_prediction(self, fac: _Factor, u_ip, u_ap, blade):
+        """Apply the constraints of the still joined cut-plane pairs to the contact-free
+        prediction (see :mod:`envs.tissue.ties`). Returns (u_ip, u_ap, ties) with ties = None or
+        (joined pair indices P, slots of the nodes [L_P, R_P], B, Cholesky factor of S, forces
+        (2|P|, 3) on [L_P, R_P])."""
+        P = np.flatnonzero(self._tied)
+        if P.size == 0:
+            return u_ip, u_ap, None
+        has_ap = bool(self.n_ap)
+        nodes = np.concatenate([self._tie_L[P], self._tie_R[P]])
+        slots = self._ensure_cols(fac, nodes)
+        if fac.tie is None or fac.tie[0] != self._tie_version:
+            B = pair_constraints(P.size, has_ap)
+            Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, has_ap)
+            fac.tie = (self._tie_version, B, constraint_factor(constraint_blocks(Wb, 0, B)[1]))
+        _, B, factor = fac.tie
+        u = node_vectors(nodes, u_ip, u_ap, has_ap)
+        forces = (B.T @ constraint_multipliers(factor, B @ u.ravel())).reshape(-1, 3)
+        u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
+        return u_ip, u_ap, (P, slots, B, factor, forces)
+
+    def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, ties):
         """Condensed contact solve of one step on the candidates near the blade.
 
-        Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new), solves
-        the selected set S and enlarges it while other candidates penetrate. Returns (S (m,),
-        ContactSolution or None when S is empty, u_ip, u_ap with the contact forces applied)."""
+        Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new, with the
+        ties already closed), solves the selected set S and enlarges it while other candidates
+        penetrate. With ties (from :meth:`_tie_prediction`) the compliance of S is that of the
+        tied body, W - D^T S_t^-1 D, and the tie forces the contact forces cause are applied with
+        them. Returns (S (m,), ContactSolution or None when S is empty, u_ip, u_ap with the
+        contact forces applied, tie forces (|P|, 3) or None)."""
         cfg = self.config
         ip, ap = self._ip, self._ap
         has_ap = bool(self.n_ap)
+        lam_free = None if ties is None else ties[4]
         c = self._cand
         gap0 = candidate_gaps(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
                               self._verts, self._nr, self._r)
@@ -607,11 +813,20 @@ class TissueModel:
         tol = cfg.contact_tol * cfg.h_cut
         for _attempt in range(6):
             if S.size == 0:
-                return S, None, u_ip_new, u_ap_new
+                return S, None, u_ip_new, u_ap_new, lam_free
             slots = self._ensure_cols(fac, S)
             W, Xs, Uf, anc, u0, warm = contact_gather(
                 S, slots, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u, fac.W_ip, fac.W_ap,
                 self._anchor, self._blade, ip.f_c, ap.f_c, has_ap)
+            if ties is not None:
+                P, tslots, B, factor, _ = ties
+                Wb = gather_compliance(fac.W_ip, fac.W_ap, np.concatenate([slots, tslots]), has_ap)
+                D = constraint_blocks(Wb, S.size, B)[0]
+                SiD = -constraint_multipliers(factor, D)  # S_t^-1 D
+                W = W - D.T @ SiD
+                if warm:
+                    fp = node_vectors(S, ip.f_c, ap.f_c, has_ap)
+                    u0 = Uf + (W @ fp.ravel()).reshape(S.size, 3)
             try:
                 sol = solve_contact(Xs, Uf, W, blade_new, self._verts, self._r, anc,
                                     self._kn[S], self._kt[S], cfg.blade.mu, tol,
@@ -621,8 +836,28 @@ class TissueModel:
             except ContactConvergenceError as err:
                 err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
                 raise
+            # in a cut, a face node that stays in contact through a quasi-static step moves by
+            # about the blade's travel; one that moved much further jumped to another solution
+            # branch (around the sharp edge's apex to the other flank): reject the solution, so
+            # that the step is retried in substeps
+            kept = sol.active & ~np.isnan(self._anchor[S, 0])
+            jump = (float(np.max(np.abs(sol.u[kept] - node_vectors(S[kept], ip.u, ap.u, has_ap))))
+                    if self.fracture is not None and kept.any() else 0.0)
+            travel = math.hypot(blade_new[0] - self._blade[0], blade_new[1] - self._blade[1])
+            limit = travel + abs(blade_new[2] - self._blade[2]) + 2.0 * cfg.h_cut
+            if jump > limit:
+                raise ContactConvergenceError(
+                    f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
+                    {"u": sol.u, "f": sol.f, "time": self._time + dt, "pose": blade_new.copy(),
+                     "nodes": S.copy(), "iterations": sol.iterations})
+            f_all, s_all, lam = sol.f, slots, lam_free
+            if ties is not None:
+                f_tie = (B.T @ -(SiD @ sol.f.ravel())).reshape(-1, 3)
+                f_all = np.vstack([sol.f, f_tie])
+                s_all = np.concatenate([slots, tslots])
+                lam = lam_free + f_tie
             u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
-                u_ip_new, u_ap_new, sol.f, slots, fac.cols_ip, fac.cols_ap, self._free_ip,
+                u_ip_new, u_ap_new, f_all, s_all, fac.cols_ip, fac.cols_ap, self._free_ip,
                 self._free_ap, has_ap, c, sel, self.mesh.nodes, blade_new[0], blade_new[1],
                 self._verts, self._nr, self._r)
             if any_bad:  # other candidates now penetrate: enlarge the set and redo
@@ -630,7 +865,7 @@ class TissueModel:
                 S = c[sel]
                 continue
             self._jinv, self._jinv_nodes = sol.jinv, S
-            return S, sol, u_ip_c, u_ap_c
+            return S, sol, u_ip_c, u_ap_c, lam
         raise ContactConvergenceError("contact set did not settle", {"nodes": S})
 
     def _advance(self, dt, pose, velocity, prescribed) -> StepResult:
@@ -641,6 +876,9 @@ class TissueModel:
             pose_new = np.asarray(pose, dtype=float).reshape(-1)
             if pose_new.shape != (2,) or not np.all(np.isfinite(pose_new)):
                 raise ValueError(f"pose must be two finite numbers (y, z) in m, got {pose!r}")
+            if self.fracture is not None and abs(pose_new[0] - cfg.y_cut) > 1e-9 * cfg.width:
+                raise ValueError(f"a cuttable model's blade must stay on the cut plane y = "
+                                 f"{cfg.y_cut!r} m, got pose y = {pose_new[0]!r} m")
         vx = 0.0
         if velocity is not None:
             v = np.asarray(velocity, dtype=float).reshape(-1)
@@ -691,17 +929,20 @@ class TissueModel:
                 u_new[dofs] = lu.solve_ordered(rhs)
             preds.append(u_new)
         u_ip_new, u_ap_new = preds
+        blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
+        u_ip_new, u_ap_new, ties = self._tie_prediction(fac, u_ip_new, u_ap_new, blade_new)
+        lam = None if ties is None else ties[4]
         t2 = perf_counter()
         tm["solve"] += t2 - t1
         # ---- contact
-        blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
         pen_energy, fric_work, w_blade, iters = 0.0, 0.0, 0.0, 0
         has_ap = bool(self.n_ap)
         if cfg.blade is not None:
             S = self._no_nodes
             sol = None
             if self._cand.size:
-                S, sol, u_ip_new, u_ap_new = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt)
+                S, sol, u_ip_new, u_ap_new, lam = self._contact(fac, blade_new, u_ip_new,
+                                                                u_ap_new, dt, ties)
             if sol is None:
                 act = np.zeros(0, dtype=bool)
                 pen = ft_c = slide = np.zeros(0)
@@ -770,16 +1011,35 @@ class TissueModel:
                 parts.append((Kel, u_new))
             blk.u = u_new
             blk.f_c = f_c
+        pz_stored = 0.0
+        if self.fracture is not None and not self._tied[0]:
+            # the edge process zone (cutting force of the separating tissue, docs/cutting.md)
+            fr = self.fracture
+            if dt > 0.0:
+                self._xi = self._slice_ratio(vx, (blade_new[1] - self._blade[1]) / dt)
+                depth, Fn, Fx, diss, pz_stored = process_zone_update(
+                    self._pz[0], float(blade_new[1]), self._xi, fr.G_c, fr.process_zone_length,
+                    cfg.tissue_thickness, fr.slicing_law == "atkins")
+                w_blade += pz_stored - self._pz[3] + diss
+                self._E["fracture"] += diss * L
+                self._pz[:] = (depth, Fn, Fx, pz_stored)
+            pz_stored = self._pz[3]
+            f_tissue = f_tissue + np.array([0.0, self._pz[1], self._pz[2]])
         f_on_body = f_tissue + f_bone
         self._E["external_work"] += w_blade * L
         self._f_tissue_prev = f_on_body
         self._E["viscous"] += visc * L
         self._E["friction"] += fric_work * L
         self._E["penalty"] = pen_energy * L
-        self._E["stored"] = _Stored(parts, pen_energy, L)
+        self._E["stored"] = _Stored(parts, pen_energy + pz_stored, L)
         self._blade = blade_new
         self._anchor = new_anchor
         self._ft_prev = ft_new
+        if lam is not None:  # constraint forces on the R copies of the joined pairs
+            self._tie_force[:] = 0.0
+            self._tie_force[ties[0]] = lam[ties[0].size:]
+        if bone_contact and math.isnan(self._bone_time):
+            self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
             self._ap_quiet = not ap.u.any()
         self._time += dt
@@ -787,13 +1047,13 @@ class TissueModel:
         tm["steps"] += 1
         order = [2, 0, 1]  # (y, z, x) -> (x, y, z)
         F_pl = -f_on_body[order]
-        if fo:
-            F_pl = F_pl  # already included through f_bone
         return StepResult(
             time=self._time, force=F_pl * L, moment=moment * L, contact_length=contact_len,
             tissue_force=-f_tissue[order] * L, bone_force=-f_bone[order] * L,
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
-            force_per_length=F_pl, account=dict(self._E))
+            force_per_length=F_pl, cut_depth=self.cut_depth,
+            remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
+            energy_release_rate=np.zeros(4), account=dict(self._E))
 
     # ------------------------------------------------------------------ read access
     def _stored_bulk(self) -> float:
@@ -810,6 +1070,22 @@ class TissueModel:
     def time(self) -> float:
         """Model time, s."""
         return self._time
+
+    @property
+    def cut_depth(self) -> float:
+        """Depth of the cut below the original surface, m: where the edge process zone has
+        separated the tissue, or deeper where the crack ran ahead of the edge (0 without cutting
+        or before initiation, tissue_thickness once cut through)."""
+        if not self._tie_L.size:
+            return 0.0
+        if not self._tied.any():
+            return float(self.config.tissue_thickness)
+        return float(max(self._pz[0], self._split_depth))
+
+    @property
+    def bone_contact_time(self) -> float:
+        """Model time of the first blade-bone contact since reset, s (NaN: none yet)."""
+        return self._bone_time
 
     @property
     def blade_pose(self) -> NDArray[np.float64]:
@@ -871,34 +1147,36 @@ class TissueModel:
             self._reactions_now()
         return float(self._ip.reac[2 * self.n_nodes])
 
-    def gauss_stress(self) -> NDArray[np.float64]:
+    def gauss_stress(self, elements: ArrayLike | None = None) -> NDArray[np.float64]:
         """(E, 4, 6) Cauchy stress at the Gauss points, Voigt [xx, yy, zz, yz, xz, xy], Pa;
-        zero for removed elements."""
+        zero for removed elements. ``elements``: indices of a subset (default: all)."""
+        sel = slice(None) if elements is None else np.asarray(elements, dtype=np.int64)
         em = self._em
-        Bi, Ba = em["B_ip"], em["B_ap"]
-        u_ip = self._ip.u[self._dm_ip]  # (E, 9)
+        Bi, Ba = em["B_ip"][sel], em["B_ap"][sel]
+        dm_ip, dm_ap = self._dm_ip[sel], self._dm_ap[sel]
+        u_ip = self._ip.u[dm_ip]  # (E, 9)
         eps = np.einsum("egij,ej->egi", Bi, u_ip)
-        Q_ip = self._ip.q.sum(axis=0)[self._dm_ip] if self.prony.n_modes else None
+        Q_ip = self._ip.q.sum(axis=0)[dm_ip] if self.prony.n_modes else None
         epq = np.einsum("egij,ej->egi", Bi, Q_ip) if Q_ip is not None else 0.0
         if self.n_ap:
-            eps = eps + np.einsum("egij,ej->egi", Ba, self._ap.u[self._dm_ap])
+            eps = eps + np.einsum("egij,ej->egi", Ba, self._ap.u[dm_ap])
             if Q_ip is not None:
-                epq = epq + np.einsum("egij,ej->egi", Ba, self._ap.q.sum(axis=0)[self._dm_ap])
-        bone = (self.mesh.layer == BONE)[:, None, None]
+                epq = epq + np.einsum("egij,ej->egi", Ba, self._ap.q.sum(axis=0)[dm_ap])
+        bone = (self.mesh.layer[sel] == BONE)[:, None, None]
         K = np.where(bone, self.K_bone, self.prony.K)
         G = np.where(bone, self.G_bone, self.prony.G_inf)
         theta = eps @ M_VEC
         sig = K * theta[..., None] * M_VEC + G * (eps @ D_G.T)
         if Q_ip is not None:
             sig = sig + np.where(bone, 0.0, 1.0) * (epq @ D_G.T)
-        sig[~self._active] = 0.0
+        sig[~self._active[sel]] = 0.0
         return sig
 
-    def element_stress(self) -> NDArray[np.float64]:
-        """(E, 6) element-mean stress (Gauss-point average), Voigt, Pa."""
-        return self.gauss_stress().mean(axis=1)
+    def element_stress(self, elements: ArrayLike | None = None) -> NDArray[np.float64]:
+        """(E, 6) element-mean stress (Gauss-point average), Voigt, Pa (``elements``: subset)."""
+        return self.gauss_stress(elements).mean(axis=1)
 
-    def tresca(self) -> NDArray[np.float64]:
+    def tresca(self, elements: ArrayLike | None = None) -> NDArray[np.float64]:
         """(E,) Tresca (maximum shear) stress (sigma_max - sigma_min) / 2 of the element-mean
-        stress, Pa."""
-        return _tresca(self.element_stress())
+        stress, Pa (``elements``: subset)."""
+        return _tresca(self.element_stress(elements))
