@@ -130,8 +130,8 @@ class TissueConfig:
     ``initial_pose`` (y, z) of the blade at reset, m (None = above the cut path, 1 mm clear).
     ``fracture``: a :class:`FractureConfig` makes the tissue cuttable along y = ``cut_y`` (the
     mesh gets a tied zero-thickness cut plane there); None (default) = no cutting, no cut plane.
-    Cutting needs uniform tissue rows (``tissue_growth`` = 1) and an element size that resolves
-    the blade flanks and the layer: h_cut <= min(blade.thickness / 2, tissue_thickness / 8).
+    Cutting needs uniform tissue rows (``tissue_growth`` = 1), the cut plane at mid-width (the
+    scene is symmetric about it and only one half is meshed) and h_cut <= tissue_thickness / 8.
     """
 
     width: float = 15e-3
@@ -219,13 +219,16 @@ class TissueConfig:
             if self.tissue_growth != 1.0:
                 raise ValueError("fracture needs uniform tissue rows along the cut path "
                                  f"(tissue_growth = 1), got tissue_growth={self.tissue_growth!r}")
-            bound = min(0.5 * self.blade.lateral_size, self.tissue_thickness / 8.0)
+            bound = self.tissue_thickness / 8.0
             if self.h_cut * self.depth_ratio > bound * (1.0 + 1e-9):
                 raise ValueError(
                     f"h_cut * depth_ratio = {self.h_cut * self.depth_ratio!r} m is too coarse for "
-                    f"cutting: it must be <= min(blade size / 2, tissue_thickness / 8) = {bound!r} m "
-                    "(the flanks and the layer must span several elements for the crack-front "
-                    "energy release rate to be resolved)")
+                    f"cutting: it must be <= tissue_thickness / 8 = {bound!r} m (the cut must "
+                    "cross at least 8 element rows for the cut depth, the bone approach and the "
+                    "crack-front energy release rate to be resolved)")
+            if self.cut_y is not None and abs(self.cut_y - 0.5 * self.width) > 1e-9 * self.width:
+                raise ValueError("fracture needs the cut plane at mid-width (cut_y None or "
+                                 "width / 2): the cut model meshes one symmetric half")
 
     @property
     def y_cut(self) -> float:

@@ -34,6 +34,11 @@ class ContactConvergenceError(RuntimeError):
         self.state = state
 
 
+class ContactJumpError(ContactConvergenceError):
+    """The contact iteration converged, but to a solution in which a node that stays in contact
+    moved far more than the blade (a jump to another solution branch)."""
+
+
 @dataclass
 class ContactSolution:
     """Converged contact state of the m candidate nodes.

@@ -30,7 +30,7 @@ __all__ = [
     "boundary_edges",
     "node_tributary_length",
     "kerf_elements",
-    "split_cut_line",
+    "half_mesh",
 ]
 
 TISSUE = 0
@@ -206,32 +206,16 @@ def kerf_elements(mesh: Mesh, y_centre: float, half_width: float, depth: float =
             & (mesh.layer == TISSUE))
 
 
-def split_cut_line(mesh: Mesh, y_line: float, n_rows: int) -> tuple[Mesh, NDArray[np.int64],
-                                                                     NDArray[np.int64]]:
-    """Duplicate the nodes of the grid line y = ``y_line`` in its top ``n_rows`` rows of nodes
-    (z = 0 down to, not including, node row ``n_rows``: the tissue-bone interface when
-    ``n_rows`` is the number of tissue rows), giving a zero-thickness cut plane.
-
-    Elements left of the line keep the original ("L") nodes, elements right of it get the new
-    copies ("R", appended after the existing nodes). Nodes at and below row ``n_rows`` are shared,
-    so the two halves stay joined there (bone is never split). Returns (split mesh, L (n_rows,),
-    R (n_rows,)), both ordered from the surface down.
-    """
+def half_mesh(mesh: Mesh, y_plane: float) -> tuple[Mesh, NDArray[np.int64]]:
+    """The part y <= ``y_plane`` of a structured mesh whose grid line ``y_plane`` is a symmetry
+    plane (the model of a cut along that plane under a centred blade). Returns (half mesh, the
+    nodes on the plane (nz,) from the surface down)."""
     if mesh.zs.size == 0:
-        raise ValueError("split_cut_line needs a structured mesh (with grid lines ys, zs)")
-    i = np.flatnonzero(np.isclose(mesh.ys, y_line, rtol=0.0, atol=1e-12 + 1e-9 * np.ptp(mesh.ys)))
+        raise ValueError("half_mesh needs a structured mesh (with grid lines ys, zs)")
+    i = np.flatnonzero(np.isclose(mesh.ys, y_plane, rtol=0.0, atol=1e-12 + 1e-9 * np.ptp(mesh.ys)))
     if i.size != 1 or i[0] in (0, mesh.ys.size - 1):
-        raise ValueError(f"the cut line y = {y_line!r} m must be an interior grid line of the mesh")
-    if not 1 <= n_rows < mesh.zs.size:
-        raise ValueError(f"n_rows must lie in [1, {mesh.zs.size - 1}], got {n_rows!r}")
-    ny = mesh.ys.size
-    L = np.arange(n_rows, dtype=np.int64) * ny + int(i[0])
-    R = mesh.n_nodes + np.arange(n_rows, dtype=np.int64)
-    nodes = np.vstack([mesh.nodes, mesh.nodes[L]])
-    elements = mesh.elements.copy()
-    right = mesh.nodes[mesh.elements].mean(axis=1)[:, 0] > y_line
-    remap = np.arange(mesh.n_nodes, dtype=np.int64)
-    remap[L] = R
-    elements[right] = remap[elements[right]]
-    split = Mesh(nodes=nodes, elements=elements, layer=mesh.layer, ys=mesh.ys, zs=mesh.zs)
-    return split, L, R
+        raise ValueError(f"the cut plane y = {y_plane!r} m must be an interior grid line of the mesh")
+    ys = mesh.ys[:i[0] + 1]
+    half = structured_mesh(ys, mesh.zs, int(np.sum(mesh.layer[::mesh.ys.size - 1] == TISSUE)))
+    plane = np.arange(mesh.zs.size, dtype=np.int64) * ys.size + i[0]
+    return half, plane

@@ -35,17 +35,17 @@ from analytics.stress import tresca as _tresca
 from envs.tissue.assembly import assemble, dofmap_ap, dofmap_ip
 from envs.tissue.blade import blade_core
 from envs.tissue.config import TissueConfig
-from envs.tissue.contact import ContactConvergenceError, solve_contact
+from envs.tissue.contact import ContactConvergenceError, ContactJumpError, solve_contact
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
 from envs.tissue.kernels import (candidate_gaps, contact_account, contact_gather, contact_scatter,
                                  edge_normals, gather_compliance, history_rhs, history_update)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
-                              node_tributary_length, split_cut_line, structured_mesh)
+                              half_mesh, node_tributary_length, structured_mesh)
 from envs.tissue.solver import SPDSolver, sweep_order
-from envs.tissue.ties import (constraint_blocks, constraint_factor, constraint_multipliers,
-                              pair_constraints)
+from envs.tissue.pins import (constraint_blocks, constraint_factor, constraint_multipliers,
+                              plane_pins)
 
 __all__ = ["TissueModel", "StepResult", "Energies", "ModelState", "build_mesh",
            "ContactConvergenceError", "XI_MAX"]
@@ -199,7 +199,7 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
-        self.tie = None  # (tie version, Cholesky factor of the tie system S)
+        self.pins = None  # (pin version, B, Cholesky factor of the pin system S)
 
 
 def node_vectors(S: NDArray[np.int64], u_ip: NDArray[np.float64], u_ap: NDArray[np.float64],
@@ -238,22 +238,22 @@ class TissueModel:
         if self.fracture is not None and mesh is not None:
             raise ValueError("a cuttable model (config.fracture) builds its own mesh: mesh must be None")
         self.mesh = build_mesh(config) if mesh is None else mesh
-        # cut plane: node pairs (L, R) on y = y_cut from the surface down to the interface row
-        self._tie_L = self._tie_R = np.zeros(0, dtype=np.int64)
+        # A cuttable scene is symmetric about the cut plane y = y_cut (centred blade moving in
+        # z and x): only the half y <= y_cut is meshed, and results are doubled (``_sym``). The
+        # plane's tissue nodes (surface down to, not including, the interface) are held at
+        # u_y = 0 by releasable constraints while uncut; its bone nodes by supports.
+        self._sym = 1.0
+        self._plane = self._plane_bone = np.zeros(0, dtype=np.int64)
         if self.fracture is not None:
+            self.mesh, plane = half_mesh(self.mesh, config.y_cut)
             n_rows = int(np.searchsorted(self.mesh.zs, config.tissue_thickness * (1.0 - 1e-9)))
-            self.mesh, self._tie_L, self._tie_R = split_cut_line(self.mesh, config.y_cut, n_rows)
-        self._line_row = np.full(self.mesh.n_nodes, -1, dtype=np.int64)  # row on the cut line
-        n_pairs = self._tie_L.size
-        if n_pairs:
-            self._line_row[self._tie_L] = np.arange(n_pairs)
-            self._line_row[self._tie_R] = np.arange(n_pairs)
-            below = self._tie_L[-1] + self.mesh.ys.size  # the shared node at the interface
-            self._line_row[below] = n_pairs
-            self._row_z = self.mesh.zs[:n_pairs + 1].copy()
-        self._tied = np.ones(n_pairs, dtype=bool)
-        self._tie_version = 0  # bumped whenever the tie set or the surface changes
-        self._pair_elems: dict[int, NDArray[np.int64]] = {}
+            self._plane, self._plane_bone = plane[:n_rows], plane[n_rows:]
+            self._row_z = self.mesh.zs[:n_rows + 1].copy()
+            self._sym = 2.0
+        self._L = config.length_x * self._sym  # per-unit-length results -> N, J
+        self._pinned = np.ones(self._plane.size, dtype=bool)
+        self._pin_version = 0  # bumped whenever the pinned set or the surface changes
+        self._plane_elems: dict[int, NDArray[np.int64]] = {}
         if not config.has_bone and np.any(self.mesh.layer == BONE):
             raise ValueError("foundation='rigid' but the mesh has bone elements")
         self.prony = ShearProny.from_material(config.material)
@@ -297,12 +297,17 @@ class TissueModel:
         if dirichlet is None:
             tol = 1e-9 * max(self.config.width, self.config.depth)
             bottom = np.flatnonzero(X[:, 1] >= X[:, 1].max() - tol)
-            sides = np.flatnonzero((X[:, 0] <= X[:, 0].min() + tol) | (X[:, 0] >= X[:, 0].max() - tol))
+            right = X[:, 0] >= X[:, 0].max() - tol
+            if self._plane.size:  # half model: the right edge is the symmetry plane
+                right[:] = False
+            sides = np.flatnonzero((X[:, 0] <= X[:, 0].min() + tol) | right)
             dirichlet = {"y": np.concatenate([bottom, sides]), "z": bottom, "x": bottom}
             if self.config.sides == "fixed":
                 dirichlet = {"y": np.concatenate([bottom, sides]),
                              "z": np.concatenate([bottom, sides]),
                              "x": np.concatenate([bottom, sides])}
+            if self._plane.size:
+                dirichlet["y"] = np.concatenate([dirichlet["y"], self._plane_bone])
         for key, nodes in dirichlet.items():
             nodes = np.asarray(nodes, dtype=np.int64)
             if nodes.size and (nodes.min() < 0 or nodes.max() >= N):
@@ -359,26 +364,15 @@ class TissueModel:
         self._update_surface()
 
     def _update_surface(self) -> None:
-        """Contact candidates (boundary nodes of the active mesh that can move, the faces of the
-        cut so far included, the still tied part of the cut plane excluded) and their penalty
+        """Contact candidates (boundary nodes of the active mesh that can move) and their penalty
         stiffnesses."""
         act, lay, used, con_ip = self._active, self.mesh.layer, self._used, self._con_ip
         p = self.prony
+        # (the uncut part of a half model's symmetry plane stays a candidate surface: the edge
+        # presses the cut front there, and must not pass the plane ahead of it)
         edges = boundary_edges(self.mesh.elements, act)
-        if self._tie_L.size:
-            r0, r1 = self._line_row[edges[:, 0]], self._line_row[edges[:, 1]]
-            on_line = (r0 >= 0) & (r1 >= 0) & (np.abs(r0 - r1) == 1)
-            tied_face = on_line & self._tied[np.minimum(np.minimum(r0, r1), self._tied.size - 1)]
-            edges = edges[~tied_face]
         self._trib = node_tributary_length(self.mesh.nodes, edges)
         bnodes = np.unique(edges.ravel())
-        if self._tie_L.size:
-            # the joined cut plane ahead of the front is a contact surface too, as if cut: the
-            # blade edge meets it only if it slips past the front node, and must not pass
-            ahead = np.concatenate([self._tie_L[self._tied], self._tie_R[self._tied]])
-            da = np.diff(self._row_z)[self._line_row[ahead]]
-            self._trib[ahead] = np.maximum(self._trib[ahead], 0.5 * da)
-            bnodes = np.union1d(bnodes, ahead)
         movable = ~(con_ip[2 * bnodes] & con_ip[2 * bnodes + 1])
         self._cand = bnodes[movable & used[bnodes]]
         # per-node local size, contact modulus and bone flag
@@ -398,7 +392,7 @@ class TissueModel:
         kn = self.config.penalty_factor * self._M_node / self._h_node * self._trib
         self._kn = kn
         self._kt = self.config.friction_stiffness_ratio * kn
-        self._tie_version += 1  # the cached tie systems are stale
+        self._pin_version += 1  # the cached tie systems are stale
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------------ factorization
@@ -499,14 +493,17 @@ class TissueModel:
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
-        self._tie_force = np.zeros((self._tie_L.size, 3))  # constraint force on R (y, z, x), N/m
+        self._pin_force = np.zeros(self._plane.size)  # y force of the plane's pins, N/m
+        self.deferred_releases = 0  # releases postponed because re-equilibration failed
+        self.snap_events = 0  # accepted solution-branch jumps (see _advance_retry)
+        self._jump_guard = True
         self._bone_time = math.nan
         self._xi = 0.0  # slice-push ratio of the last step
         # edge process zone: (cut depth m, F_n N/m, F_x N/m, elastic energy J/m)
         self._pz = np.zeros(4)
         self._split_depth = 0.0  # depth reached by releases ahead of the edge, m
-        if not self._tied.all():
-            self._tied[:] = True
+        if not self._pinned.all():
+            self._pinned[:] = True
             self._update_surface()
         self.reset_timing()
 
@@ -529,8 +526,8 @@ class TissueModel:
         # contact iteration start (a solver cache, kept so that a restored run repeats bit-for-bit)
         arrays["jinv"] = None if self._jinv is None else self._jinv.copy()
         arrays["jinv_nodes"] = self._jinv_nodes.copy()
-        arrays["tied"] = self._tied.copy()
-        arrays["tie_force"] = self._tie_force.copy()
+        arrays["pinned"] = self._pinned.copy()
+        arrays["pin_force"] = self._pin_force.copy()
         arrays["pz"] = self._pz.copy()
         scalars = {"time": self._time, "E": asdict(self.energies), "fo_prev": self._fo_prev,
                    "ap_quiet": self._ap_quiet, "any_prescribed": self._any_prescribed,
@@ -543,10 +540,10 @@ class TissueModel:
         if not np.array_equal(state.active, self._active):
             self._active = state.active.copy()
             self._rebuild()
-        if not np.array_equal(state.arrays["tied"], self._tied):
-            self._tied = state.arrays["tied"].copy()
+        if not np.array_equal(state.arrays["pinned"], self._pinned):
+            self._pinned = state.arrays["pinned"].copy()
             self._update_surface()
-        self._tie_force = state.arrays["tie_force"].copy()
+        self._pin_force = state.arrays["pin_force"].copy()
         self._bone_time = float(state.scalars["bone_time"])
         self._xi = float(state.scalars["xi"])
         self._split_depth = float(state.scalars["split_depth"])
@@ -591,7 +588,7 @@ class TissueModel:
                     blk.Kq[i] = KG @ blk.q[i]
         for blk, con in ((self._ip, self._con_ip), (self._ap, self._con_ap)):
             blk.uP[con] = blk.u[con]
-        self._E["stored"] = (self._stored_bulk() * self.config.length_x + self._E["penalty"])
+        self._E["stored"] = (self._stored_bulk() * self._L + self._E["penalty"])
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
         t = self._time
         self._advance(0.0, None, None, None)
@@ -667,10 +664,23 @@ class TissueModel:
         return replace(res, iterations=iters, released=released)
 
     def _advance_retry(self, dt, pose, velocity, prescribed, depth) -> StepResult:
-        """_advance; if contact does not converge, cut the step in two (up to 6 times)."""
+        """_advance; if contact does not converge, cut the step in two (up to 6 times). A
+        solution branch jump that persists down to 1/64 of the step is a genuine snap of the
+        quasi-static path (a node passing a corner of the blade): it is then accepted and
+        counted in ``snap_events``."""
         uP = (self._ip.uP.copy(), self._ap.uP.copy(), self._any_prescribed)
         try:
             res = self._advance(dt, pose, velocity, prescribed)
+        except ContactJumpError:
+            self._ip.uP, self._ap.uP, self._any_prescribed = uP
+            if depth < 6:
+                return self._split(dt, pose, velocity, prescribed, 2, depth + 1)
+            self._jump_guard = False
+            try:
+                res = self._advance(dt, pose, velocity, prescribed)
+            finally:
+                self._jump_guard = True
+            self.snap_events += 1
         except ContactConvergenceError:
             if depth >= 6 or self.config.blade is None:
                 raise
@@ -687,21 +697,11 @@ class TissueModel:
             return math.copysign(XI_MAX, vx)
         return vx / vz
 
-    def _opening(self, j: int) -> NDArray[np.float64]:
-        """(3,) displacement jump u_R - u_L (y, z, x) of cut-plane pair j, m."""
-        L, R = self._tie_L[j], self._tie_R[j]
-        u = self._ip.u
-        d = np.array([u[2 * R] - u[2 * L], u[2 * R + 1] - u[2 * L + 1], 0.0])
-        if self.n_ap:
-            d[2] = self._ap.u[R] - self._ap.u[L]
-        return d
-
-    def _pair_elements(self, j: int) -> NDArray[np.int64]:
-        """Elements around cut-plane pair j (the Tresca check of its release)."""
-        if j not in self._pair_elems:
-            pair = [self._tie_L[j], self._tie_R[j]]
-            self._pair_elems[j] = np.flatnonzero(np.isin(self.mesh.elements, pair).any(axis=1))
-        return self._pair_elems[j]
+    def _plane_elements(self, j: int) -> NDArray[np.int64]:
+        """Elements around the cut plane's node j (the Tresca check of its release)."""
+        if j not in self._plane_elems:
+            self._plane_elems[j] = np.flatnonzero((self.mesh.elements == self._plane[j]).any(axis=1))
+        return self._plane_elems[j]
 
     def _propagate(self, res: StepResult) -> StepResult:
         """Advance the cut front while a release criterion holds, after a converged step.
@@ -721,32 +721,45 @@ class TissueModel:
         fr = self.fracture
         released, iters = 0, res.iterations
         G = np.zeros(4)
-        while self._tied.any():
-            j = int(np.argmax(self._tied))
+        while self._pinned.any():
+            j = int(np.argmax(self._pinned))
             G[:] = 0.0
-            G[3] = self._pz[1] * (1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else self._pz[1]
-            touched = j == 0 or self._ip.f_c[2 * self._tie_L[j] + 1] + self._ip.f_c[2 * self._tie_R[j] + 1] > 0.0
-            by_edge = touched and float(self.tresca(self._pair_elements(j)).max()) >= fr.tau_c
+            G[3] = self._sym * self._pz[1] * ((1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else 1.0)
+            touched = j == 0 or self._ip.f_c[2 * self._plane[j] + 1] > 0.0
+            by_edge = touched and float(self.tresca(self._plane_elements(j)).max()) >= fr.tau_c
             ahead = False
             if j > 0 and not by_edge:
+                # mirror image of the half: the opening behind is -2 u_y, the force on the
+                # (mirrored) right face minus the pin force
                 da = self._row_z[j + 1] - self._row_z[j]
-                G[:3] = energy_release_rate(self._tie_force[j], self._opening(j - 1), da)
+                u_behind = self._ip.u[2 * self._plane[j - 1]]
+                G[:3] = energy_release_rate(np.array([-self._pin_force[j], 0.0, 0.0]),
+                                            np.array([-2.0 * u_behind, 0.0, 0.0]), da)
                 ahead = float(G[:3].sum()) >= fr.G_c
             if not (by_edge or ahead):
                 break
-            self._tied[j] = False
-            self._tie_force[j] = 0.0
+            self._pinned[j] = False
+            self._pin_force[j] = 0.0
             self._update_surface()
             err0 = self.energies.balance_error
             t = self._time
-            res = self._advance(0.0, None, None, None)
+            try:
+                res_new = self._advance(0.0, None, None, None)
+            except ContactConvergenceError:
+                # the instantaneous re-equilibration did not converge: keep the node and try
+                # again after the next step (counted in ``deferred_releases``)
+                self._pinned[j] = True
+                self._update_surface()
+                self.deferred_releases += 1
+                break
+            res = res_new
             self._time = t
             self._E["removed" if by_edge else "fracture"] += self.energies.balance_error - err0
             if ahead:
                 self._split_depth = self._row_z[j + 1]
             released += 1
             iters += res.iterations
-        if not self._tied.any():
+        if not self._pinned.any():
             G[:] = 0.0
         return replace(res, released=released, iterations=iters, energy_release_rate=G.copy(),
                        cut_depth=self.cut_depth, account=dict(self._E))
@@ -769,40 +782,39 @@ class TissueModel:
                                np.ones(cand.size, dtype=bool), self.mesh.nodes, blade[0],
                                blade[1], V, NR, r)[:2]
 
-    def _tie_prediction(self, fac: _Factor, u_ip, u_ap, blade):
-        """Apply the constraints of the still joined cut-plane pairs to the contact-free
-        prediction (see :mod:`envs.tissue.ties`). Returns (u_ip, u_ap, ties) with ties = None or
-        (joined pair indices P, slots of the nodes [L_P, R_P], B, Cholesky factor of S, forces
-        (2|P|, 3) on [L_P, R_P])."""
-        P = np.flatnonzero(self._tied)
+    def _pin_prediction(self, fac: _Factor, u_ip, u_ap, blade):
+        """Hold the uncut part of the cut plane at u_y = 0 in the contact-free prediction (see
+        :mod:`envs.tissue.pins`). Returns (u_ip, u_ap, pins) with pins = None or (pinned plane
+        indices P, slots of their nodes, B, Cholesky factor of S, forces (|P|, 3))."""
+        P = np.flatnonzero(self._pinned)
         if P.size == 0:
             return u_ip, u_ap, None
         has_ap = bool(self.n_ap)
-        nodes = np.concatenate([self._tie_L[P], self._tie_R[P]])
+        nodes = self._plane[P]
         slots = self._ensure_cols(fac, nodes)
-        if fac.tie is None or fac.tie[0] != self._tie_version:
-            B = pair_constraints(P.size, has_ap)
+        if fac.pins is None or fac.pins[0] != self._pin_version:
+            B = plane_pins(P.size)
             Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, has_ap)
-            fac.tie = (self._tie_version, B, constraint_factor(constraint_blocks(Wb, 0, B)[1]))
-        _, B, factor = fac.tie
+            fac.pins = (self._pin_version, B, constraint_factor(constraint_blocks(Wb, 0, B)[1]))
+        _, B, factor = fac.pins
         u = node_vectors(nodes, u_ip, u_ap, has_ap)
         forces = (B.T @ constraint_multipliers(factor, B @ u.ravel())).reshape(-1, 3)
         u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
         return u_ip, u_ap, (P, slots, B, factor, forces)
 
-    def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, ties):
+    def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, pins):
         """Condensed contact solve of one step on the candidates near the blade.
 
         Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new, with the
-        ties already closed), solves the selected set S and enlarges it while other candidates
-        penetrate. With ties (from :meth:`_tie_prediction`) the compliance of S is that of the
+        pins already applied), solves the selected set S and enlarges it while other candidates
+        penetrate. With pins (from :meth:`_pin_prediction`) the compliance of S is that of the
         tied body, W - D^T S_t^-1 D, and the tie forces the contact forces cause are applied with
         them. Returns (S (m,), ContactSolution or None when S is empty, u_ip, u_ap with the
         contact forces applied, tie forces (|P|, 3) or None)."""
         cfg = self.config
         ip, ap = self._ip, self._ap
         has_ap = bool(self.n_ap)
-        lam_free = None if ties is None else ties[4]
+        lam_free = None if pins is None else pins[4]
         c = self._cand
         gap0 = candidate_gaps(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
                               self._verts, self._nr, self._r)
@@ -818,8 +830,8 @@ class TissueModel:
             W, Xs, Uf, anc, u0, warm = contact_gather(
                 S, slots, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u, fac.W_ip, fac.W_ap,
                 self._anchor, self._blade, ip.f_c, ap.f_c, has_ap)
-            if ties is not None:
-                P, tslots, B, factor, _ = ties
+            if pins is not None:
+                P, tslots, B, factor, _ = pins
                 Wb = gather_compliance(fac.W_ip, fac.W_ap, np.concatenate([slots, tslots]), has_ap)
                 D = constraint_blocks(Wb, S.size, B)[0]
                 SiD = -constraint_multipliers(factor, D)  # S_t^-1 D
@@ -841,21 +853,22 @@ class TissueModel:
             # branch (around the sharp edge's apex to the other flank): reject the solution, so
             # that the step is retried in substeps
             kept = sol.active & ~np.isnan(self._anchor[S, 0])
+            guard = self.fracture is not None and self._jump_guard and kept.any()
             jump = (float(np.max(np.abs(sol.u[kept] - node_vectors(S[kept], ip.u, ap.u, has_ap))))
-                    if self.fracture is not None and kept.any() else 0.0)
+                    if guard else 0.0)
             travel = math.hypot(blade_new[0] - self._blade[0], blade_new[1] - self._blade[1])
-            limit = travel + abs(blade_new[2] - self._blade[2]) + 2.0 * cfg.h_cut
+            limit = travel + abs(blade_new[2] - self._blade[2]) + 3.0 * cfg.h_cut
             if jump > limit:
-                raise ContactConvergenceError(
+                raise ContactJumpError(
                     f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
                     {"u": sol.u, "f": sol.f, "time": self._time + dt, "pose": blade_new.copy(),
                      "nodes": S.copy(), "iterations": sol.iterations})
             f_all, s_all, lam = sol.f, slots, lam_free
-            if ties is not None:
-                f_tie = (B.T @ -(SiD @ sol.f.ravel())).reshape(-1, 3)
-                f_all = np.vstack([sol.f, f_tie])
+            if pins is not None:
+                f_pin = (B.T @ -(SiD @ sol.f.ravel())).reshape(-1, 3)
+                f_all = np.vstack([sol.f, f_pin])
                 s_all = np.concatenate([slots, tslots])
-                lam = lam_free + f_tie
+                lam = lam_free + f_pin
             u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
                 u_ip_new, u_ap_new, f_all, s_all, fac.cols_ip, fac.cols_ap, self._free_ip,
                 self._free_ap, has_ap, c, sel, self.mesh.nodes, blade_new[0], blade_new[1],
@@ -930,8 +943,8 @@ class TissueModel:
             preds.append(u_new)
         u_ip_new, u_ap_new = preds
         blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
-        u_ip_new, u_ap_new, ties = self._tie_prediction(fac, u_ip_new, u_ap_new, blade_new)
-        lam = None if ties is None else ties[4]
+        u_ip_new, u_ap_new, pins = self._pin_prediction(fac, u_ip_new, u_ap_new, blade_new)
+        lam = None if pins is None else pins[4]
         t2 = perf_counter()
         tm["solve"] += t2 - t1
         # ---- contact
@@ -942,7 +955,7 @@ class TissueModel:
             sol = None
             if self._cand.size:
                 S, sol, u_ip_new, u_ap_new, lam = self._contact(fac, blade_new, u_ip_new,
-                                                                u_ap_new, dt, ties)
+                                                                u_ap_new, dt, pins)
             if sol is None:
                 act = np.zeros(0, dtype=bool)
                 pen = ft_c = slide = np.zeros(0)
@@ -969,7 +982,7 @@ class TissueModel:
         if cfg.blade is not None and not cfg.has_bone:
             pen = blade_new[1] - cfg.tissue_thickness
             if pen > 0.0:
-                k_f = cfg.penalty_factor * (p.K + 4.0 / 3.0 * p.G0)
+                k_f = cfg.penalty_factor * (p.K + 4.0 / 3.0 * p.G0) / self._sym
                 fo = k_f * pen  # force pushing the blade up (on blade: -z), N/m
                 pen_energy += 0.5 * k_f * pen * pen
                 bone_contact = True
@@ -980,7 +993,7 @@ class TissueModel:
         t3 = perf_counter()
         tm["contact"] += t3 - t2
         # ---- history update and energies
-        L = cfg.length_x
+        L = self._L
         visc = 0.0
         parts = []  # stored-energy terms, J/m (elastic parts evaluated on demand)
         for blk, u_new, f_c, cons in ((ip, u_ip_new, f_ip, self._cons_ip),
@@ -1012,13 +1025,14 @@ class TissueModel:
             blk.u = u_new
             blk.f_c = f_c
         pz_stored = 0.0
-        if self.fracture is not None and not self._tied[0]:
+        if self.fracture is not None and not self._pinned[0]:
             # the edge process zone (cutting force of the separating tissue, docs/cutting.md)
             fr = self.fracture
             if dt > 0.0:
                 self._xi = self._slice_ratio(vx, (blade_new[1] - self._blade[1]) / dt)
-                depth, Fn, Fx, diss, pz_stored = process_zone_update(
-                    self._pz[0], float(blade_new[1]), self._xi, fr.G_c, fr.process_zone_length,
+                depth, Fn, Fx, diss, pz_stored = process_zone_update(  # (the half's share)
+                    self._pz[0], float(blade_new[1]), self._xi, fr.G_c / self._sym,
+                    fr.process_zone_length,
                     cfg.tissue_thickness, fr.slicing_law == "atkins")
                 w_blade += pz_stored - self._pz[3] + diss
                 self._E["fracture"] += diss * L
@@ -1035,9 +1049,9 @@ class TissueModel:
         self._blade = blade_new
         self._anchor = new_anchor
         self._ft_prev = ft_new
-        if lam is not None:  # constraint forces on the R copies of the joined pairs
-            self._tie_force[:] = 0.0
-            self._tie_force[ties[0]] = lam[ties[0].size:]
+        if lam is not None:  # pin forces of the uncut plane
+            self._pin_force[:] = 0.0
+            self._pin_force[pins[0]] = lam[:, 0]
         if bone_contact and math.isnan(self._bone_time):
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
@@ -1046,10 +1060,15 @@ class TissueModel:
         tm["update"] += perf_counter() - t3
         tm["steps"] += 1
         order = [2, 0, 1]  # (y, z, x) -> (x, y, z)
-        F_pl = -f_on_body[order]
+        sym = self._sym
+        mirror = np.array([1.0, 0.0, 1.0]) if sym != 1.0 else np.ones(3)  # F_y = 0 by symmetry
+        F_pl = -f_on_body[order] * sym * mirror
+        moment = moment * sym * (np.array([0.0, 1.0, 0.0]) if sym != 1.0 else np.ones(3))
         return StepResult(
-            time=self._time, force=F_pl * L, moment=moment * L, contact_length=contact_len,
-            tissue_force=-f_tissue[order] * L, bone_force=-f_bone[order] * L,
+            time=self._time, force=F_pl * cfg.length_x, moment=moment * cfg.length_x,
+            contact_length=contact_len * sym,
+            tissue_force=-f_tissue[order] * sym * mirror * cfg.length_x,
+            bone_force=-f_bone[order] * sym * mirror * cfg.length_x,
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
             force_per_length=F_pl, cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
@@ -1076,9 +1095,9 @@ class TissueModel:
         """Depth of the cut below the original surface, m: where the edge process zone has
         separated the tissue, or deeper where the crack ran ahead of the edge (0 without cutting
         or before initiation, tissue_thickness once cut through)."""
-        if not self._tie_L.size:
+        if not self._plane.size:
             return 0.0
-        if not self._tied.any():
+        if not self._pinned.any():
             return float(self.config.tissue_thickness)
         return float(max(self._pz[0], self._split_depth))
 
