@@ -435,15 +435,18 @@ def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap
 
 
 @njit(cache=True)
-def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, ux_old, ux_new, b_old,
-               b_new, V, NR, r, n_nodes):
+def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux_old, ux_new,
+               b_old, b_new, V, NR, r, n_nodes):
     """Work of the blade on the body over one step, J/m: trapezoid of each node's contact force
     on the blade travel, restricted to the part of the step in contact for nodes that touch or
-    leave during it (touching: fraction from a linear interpolation of the node's gap; leaving:
-    the fraction of the blade's in-plane travel that the node followed while unloading).
+    leave during it (touching: until it touches, the node follows its contact-free path, so the
+    fraction comes from a linear interpolation of the gap between its start and its contact-
+    free end; leaving: the fraction of the blade's in-plane travel that the node followed while
+    unloading).
 
     prev_nodes / f_prev (k, 3) and cur_nodes / f_cur (m, 3): contact nodes and their forces on
-    the body (y, z, x) at the start and end of the step; u_old / u_new in-plane displacements;
+    the body (y, z, x) at the start and end of the step; u_old / u_new in-plane displacements,
+    u_free the contact-free prediction of the step;
     b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing).
     Returns (work, friction dissipated by the nodes that left contact), J/m."""
     fric = 0.0
@@ -465,7 +468,7 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, ux_old, ux
         else:
             g0 = _sd(X[k, 0] + u_old[2 * k] - b_old[0], X[k, 1] + u_old[2 * k + 1] - b_old[1],
                      V, NR, r)[0]
-            g1 = _sd(X[k, 0] + u_new[2 * k] - b_new[0], X[k, 1] + u_new[2 * k + 1] - b_new[1],
+            g1 = _sd(X[k, 0] + u_free[2 * k] - b_new[0], X[k, 1] + u_free[2 * k + 1] - b_new[1],
                      V, NR, r)[0]
             theta = 1.0
             if g0 > 0.0 and g1 < 0.0:
@@ -615,15 +618,16 @@ def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, ha
 
 
 @njit(cache=True)
-def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ap_old, u_ap,
-                    b_old, b_new, anchor_old, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
+def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_free, u_ap_old,
+                    u_ap, b_old, b_new, anchor_old, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
                     V, NR, r, has_ap):
     """Book-keeping of a converged contact step for the solved nodes ``S`` (m,) (empty: none).
 
     act (m,) in contact; f (m, 3) forces on the body (y, z, x), N/m; pen (m,) penalty energy,
     J/m; ft (m,) |f_T|, N/m; slide (m,) anchor slide, m; anc_S (m, 3) new anchors. The previous
     step's state: u_ip_old / u_ap_old, b_old, anchor_old (N, 3) (NaN: not in contact),
-    fc_ip_old / fc_ap_old, ft_prev (N,). u_ip / u_ap / b_new: the new state.
+    fc_ip_old / fc_ap_old, ft_prev (N,). u_ip / u_ap / b_new: the new state; u_ip_free: the
+    step's contact-free in-plane prediction.
 
     Returns (f_ip, f_ap nodal contact force vectors, new anchors (N, 3), |f_T| (N,), f_tissue (3,),
     f_bone (3,), moment (3,) (x, y, z), contact length m, contact nodes, bone contact, penalty
@@ -678,12 +682,12 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ap_ol
                     fc[ic, 2] = f_ap[k]
                 ic += 1
         if has_ap:
-            w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ap_old,
-                                 u_ap, b_old, b_new, V, NR, r, N)
+            w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
+                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N)
         else:
             zx = np.zeros(N)
-            w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, zx, zx,
-                                 b_old, b_new, V, NR, r, N)
+            w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
+                                 zx, zx, b_old, b_new, V, NR, r, N)
         fric += lost
     return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w)
 

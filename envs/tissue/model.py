@@ -368,11 +368,24 @@ class TissueModel:
         stiffnesses."""
         act, lay, used, con_ip = self._active, self.mesh.layer, self._used, self._con_ip
         p = self.prony
-        # (the uncut part of a half model's symmetry plane stays a candidate surface: the edge
-        # presses the cut front there, and must not pass the plane ahead of it)
         edges = boundary_edges(self.mesh.elements, act)
+        if self._plane.size:
+            # a half model's symmetry plane is a surface only where cut: its edge (j, j+1) from
+            # the time node j is released (the crack then reaches node j + 1)
+            row = np.full(self.n_nodes, -1, dtype=np.int64)
+            row[self._plane] = np.arange(self._plane.size)
+            row[self._plane_bone] = self._plane.size + np.arange(self._plane_bone.size)
+            r0, r1 = row[edges[:, 0]], row[edges[:, 1]]
+            on_plane = (r0 >= 0) & (r1 >= 0)
+            top = np.minimum(r0, r1)
+            cut = np.zeros(edges.shape[0], dtype=bool)
+            inside = on_plane & (top < self._plane.size)
+            cut[inside] = ~self._pinned[top[inside]]
+            edges = edges[~on_plane | cut]
         self._trib = node_tributary_length(self.mesh.nodes, edges)
         bnodes = np.unique(edges.ravel())
+        if self._plane.size:  # the uncut front is pressed by the edge: a candidate as well
+            bnodes = np.union1d(bnodes, self._plane[self._pinned][:1])
         movable = ~(con_ip[2 * bnodes] & con_ip[2 * bnodes + 1])
         self._cand = bnodes[movable & used[bnodes]]
         # per-node local size, contact modulus and bone flag
@@ -629,6 +642,17 @@ class TissueModel:
         if cfg.substep_travel > 0.0 and cfg.blade is not None and pose is not None:
             pn = np.asarray(pose, dtype=float).reshape(-1)
             if pn.shape == (2,) and np.all(np.isfinite(pn)):
+                # a step whose edge crosses the bone surface is split where it crosses: the
+                # stiff first touch then falls on a step boundary, where the energy account of
+                # a touching node is exact (a touch inside a step is interpolated)
+                z0, z1, tt = float(self._blade[1]), float(pn[1]), cfg.tissue_thickness
+                if z0 < tt * (1.0 - 1e-6) and z1 > tt * (1.0 + 1e-6) and prescribed is None:
+                    s_ = (tt - z0) / (z1 - z0)
+                    mid = self._blade[:2] + s_ * (pn - self._blade[:2])
+                    first = self.step(dtf * s_, mid, velocity)
+                    rest = self.step(dtf * (1.0 - s_), pn, velocity)
+                    return replace(rest, iterations=first.iterations + rest.iterations,
+                                   released=first.released + rest.released)
                 travel = math.hypot(pn[0] - self._blade[0], pn[1] - self._blade[1])
                 if velocity is not None:
                     v = np.asarray(velocity, dtype=float).reshape(-1)
@@ -706,18 +730,17 @@ class TissueModel:
     def _propagate(self, res: StepResult) -> StepResult:
         """Advance the cut front while a release criterion holds, after a converged step.
 
-        The front pair (the first still joined pair of the cut plane) is released
+        The front node (the first still uncut node of the cut plane) is released
         * by the edge: when the Tresca stress of an element around it reaches tau_c and, below the
           surface pair, the blade touches it (initiation at the surface, then the edge keeps
           separating the tissue it reaches; its fracture energy is paid by the edge process
           zone);
         * ahead of the edge: when its energy release rate G_I + G_II + G_III (virtual crack
           closure from its constraint force and the opening behind it) reaches G_c.
-        Each release is followed by an instantaneous re-equilibration with the blade held
-        (dt -> 0: the unrelaxed response, time not advanced); the energy it releases is booked
-        as fracture for a release ahead of the edge and as ``removed`` (the discrete tie under
-        the edge, whose fracture energy the process zone already paid) for one by the edge. The
-        new front is then checked again."""
+        Each release is followed by an instantaneous re-equilibration (:meth:`_release`); the
+        energy it releases is booked as fracture for a release ahead of the edge and as
+        ``removed`` for one by the edge (the discrete pin under the edge, whose fracture energy
+        the process zone already paid). The new front is then checked again."""
         fr = self.fracture
         released, iters = 0, res.iterations
         G = np.zeros(4)
@@ -738,23 +761,10 @@ class TissueModel:
                 ahead = float(G[:3].sum()) >= fr.G_c
             if not (by_edge or ahead):
                 break
-            self._pinned[j] = False
-            self._pin_force[j] = 0.0
-            self._update_surface()
-            err0 = self.energies.balance_error
-            t = self._time
-            try:
-                res_new = self._advance(0.0, None, None, None)
-            except ContactConvergenceError:
-                # the instantaneous re-equilibration did not converge: keep the node and try
-                # again after the next step (counted in ``deferred_releases``)
-                self._pinned[j] = True
-                self._update_surface()
-                self.deferred_releases += 1
+            res_new = self._release(j, "removed" if by_edge else "fracture")
+            if res_new is None:
                 break
             res = res_new
-            self._time = t
-            self._E["removed" if by_edge else "fracture"] += self.energies.balance_error - err0
             if ahead:
                 self._split_depth = self._row_z[j + 1]
             released += 1
@@ -763,6 +773,44 @@ class TissueModel:
             G[:] = 0.0
         return replace(res, released=released, iterations=iters, energy_release_rate=G.copy(),
                        cut_depth=self.cut_depth, account=dict(self._E))
+
+    def _release(self, j: int, account: str) -> StepResult | None:
+        """Release the cut plane's node j and re-equilibrate at once with the blade held
+        (dt -> 0: the unrelaxed response, time not advanced), booking the energy released into
+        ``account``. Returns the re-equilibrated result, or None when that did not converge:
+        the node is then kept (and counted in ``deferred_releases``) for a later try."""
+        self._pinned[j] = False
+        self._pin_force[j] = 0.0
+        self._update_surface()
+        err0 = self.energies.balance_error
+        t = self._time
+        try:
+            res = self._advance(0.0, None, None, None)
+        except ContactConvergenceError:
+            self._pinned[j] = True
+            self._update_surface()
+            self.deferred_releases += 1
+            return None
+        self._time = t
+        self._E[account] += self.energies.balance_error - err0
+        return res
+
+    def precut(self, depth: float) -> None:
+        """Cut the tissue along the cut plane from the surface down to ``depth`` (m) at once, as
+        a pre-existing slit (a knife cut made before the scene starts); the energy this releases
+        is booked as ``removed``. Needs a cuttable model (config.fracture)."""
+        if self.fracture is None:
+            raise ValueError("precut needs a cuttable model (config.fracture)")
+        d = float(depth)
+        if not (np.isfinite(d) and 0.0 <= d <= self.config.tissue_thickness):
+            raise ValueError(f"depth must lie in [0, tissue_thickness = "
+                             f"{self.config.tissue_thickness!r}] m, got {depth!r}")
+        for j in np.flatnonzero(self._pinned & (self._row_z[:-1] < d - 1e-12)):
+            if self._release(int(j), "removed") is None:
+                raise ContactConvergenceError("re-equilibration after a precut did not converge",
+                                              {"time": self._time, "node": int(self._plane[j])})
+        self._split_depth = max(self._split_depth, d)
+        self._pz[0] = max(self._pz[0], d)  # the edge cuts fresh tissue only below the slit
 
     def jump(self, pose: ArrayLike | None = None,
              prescribed: tuple[ArrayLike, ArrayLike] | None = None) -> StepResult:
@@ -953,6 +1001,7 @@ class TissueModel:
         if cfg.blade is not None:
             S = self._no_nodes
             sol = None
+            u_ip_free = u_ip_new
             if self._cand.size:
                 S, sol, u_ip_new, u_ap_new, lam = self._contact(fac, blade_new, u_ip_new,
                                                                 u_ap_new, dt, pins)
@@ -966,7 +1015,7 @@ class TissueModel:
                 iters = sol.iterations
             (f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
              bone_contact, pen_energy, fric_work, w_blade) = contact_account(
-                S, act, f_c, pen, ft_c, slide, anc_c, self.mesh.nodes, ip.u, u_ip_new,
+                S, act, f_c, pen, ft_c, slide, anc_c, self.mesh.nodes, ip.u, u_ip_new, u_ip_free,
                 ap.u, u_ap_new, self._blade, blade_new, self._anchor, ip.f_c, ap.f_c,
                 self._ft_prev, self._bone_node, self._trib, self._verts, self._nr, self._r,
                 has_ap)

@@ -1,0 +1,213 @@
+"""Cutting model (envs.tissue with a FractureConfig): symmetric half model, fracture energy,
+energy balance, bone contact, slicing, robustness and bad input (docs/cutting.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analytics.materials import PronyMaterial
+from envs.tissue import BladeConfig, TissueConfig, TissueModel
+from envs.tissue.config import FractureConfig
+from envs.tissue.presets import CUTTING_BLADE, cutting_config
+
+Y = 7.5e-3
+ELASTIC = PronyMaterial(E_inf=690e3, E_i=(), tau_i=(), nu0=0.45)
+
+
+def press(model: TissueModel, depth_end: float, v: float = 0.01, dt: float = 0.01,
+          vx: float = 0.0, z0: float = -2e-5, stop_on_bone: bool = False):
+    """Blade from z0 down to depth_end at v (m/s); returns the step results."""
+    out = []
+    n = int(round((depth_end - z0) / (v * dt)))
+    for k in range(1, n + 1):
+        r = model.step(dt, (Y, z0 + v * dt * k), (vx, 0.0, v))
+        out.append(r)
+        if stop_on_bone and r.bone_contact:
+            break
+    return out
+
+
+def test_half_model_with_pins_equals_the_full_model_before_cutting():
+    # a punch pressed and slid on the uncut body: the cuttable half model (plane pinned at
+    # u_y = 0, results doubled) must reproduce the full symmetric model. Both solve the same
+    # discrete problem, so only round-off separates them (1e-9 relative).
+    blade = BladeConfig(kind="punch", width=1e-3, mu=0.3)
+    full = TissueModel(TissueConfig(blade=blade, initial_pose=(Y, -1e-5)))
+    half = TissueModel(TissueConfig(blade=blade, initial_pose=(Y, -1e-5),
+                                    fracture=FractureConfig(tau_c=1e12)))
+    assert half.mesh.n_nodes < 0.6 * full.mesh.n_nodes
+    for k in range(1, 31):
+        v = (0.02 if k > 20 else 0.0, 0.0, 0.01)
+        rf = full.step(0.01, (Y, -1e-5 + 5e-6 * k), v)
+        rh = half.step(0.01, (Y, -1e-5 + 5e-6 * k), v)
+        scale = np.abs(rf.force).max()
+        assert np.abs(rh.force - rf.force).max() <= 1e-9 * scale
+    ef, eh = full.energies, half.energies
+    for name in ("external_work", "stored", "viscous", "friction"):
+        assert getattr(eh, name) == pytest.approx(getattr(ef, name), rel=1e-8, abs=1e-15)
+    assert half.cut_depth == 0.0
+
+
+@pytest.fixture(scope="module")
+def full_cut():
+    """The default preset cut at 1 cm/s down to the bone (the source's Stage II scenario)."""
+    cfg = cutting_config("default")
+    model = TissueModel(cfg)
+    res = press(model, cfg.tissue_thickness + 0.2e-3, stop_on_bone=True)
+    return cfg, model, res
+
+
+def test_fracture_energy_is_Gc_per_unit_area(full_cut):
+    # the edge process zone dissipates G_c per unit new crack area, whatever the mesh; the cut
+    # here reaches the bone, so fracture = G_c * length_x * tissue_thickness (exact up to
+    # round-off; releases ahead of the edge, if any, add their measured drop on top).
+    cfg, model, res = full_cut
+    e = res[-1].energies
+    nominal = cfg.fracture.G_c * cfg.length_x * cfg.tissue_thickness
+    assert res[-1].cut_depth == pytest.approx(cfg.tissue_thickness)
+    assert e.fracture >= nominal * (1 - 1e-9)
+    assert e.fracture == pytest.approx(nominal, rel=0.02)
+
+
+def test_energy_balance_over_a_full_cut_to_bone(full_cut):
+    # issue floor: |W - (U + D_visc + D_fric + D_frac + E_removed)| <= 2% of W over a cut to the
+    # bone; every term is reported separately and non-negative.
+    cfg, model, res = full_cut
+    e = res[-1].energies
+    for name in ("external_work", "stored", "viscous", "friction", "fracture", "removed"):
+        assert getattr(e, name) >= -1e-12
+    assert abs(e.balance_error) <= 0.02 * e.external_work
+
+
+def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
+    cfg, model, res = full_cut
+    for r in res:
+        assert np.all(np.isfinite(r.force)) and np.isfinite(r.energies.balance_error)
+        edge = cfg.tissue_thickness - r.remaining_thickness
+        if 0.0 < edge < cfg.tissue_thickness:
+            # the edge is in tissue: it cuts and is resisted (at least the steady cutting
+            # force G_c w = 7.5 N once the process zone is loaded, 2 * 50 um after initiation)
+            assert r.force[2] < 0.0
+            if edge > 0.2e-3:
+                assert -r.force[2] >= cfg.fracture.G_c * cfg.length_x * (1 - 1e-9)
+                # the cut trails the edge by the process-zone length at most (it is that
+                # length behind while the edge cuts; a release ahead of the edge by the crack-
+                # front energy release rate puts it up to one element ahead)
+                lag = edge - r.cut_depth
+                assert -cfg.h_cut <= lag <= cfg.fracture.process_zone_length + 1e-9
+    # bone never cut: its elements are all active and the plane's bone nodes never released
+    assert model.active.all()
+    assert np.all(np.isfinite(model.element_stress()))
+
+
+def test_bone_contact_flagged_at_the_interface_with_a_force_jump(full_cut):
+    cfg, model, res = full_cut
+    first = next(i for i, r in enumerate(res) if r.bone_contact)
+    edge = cfg.tissue_thickness - res[first].remaining_thickness
+    h = cfg.h_cut
+    # flagged when the edge is within one element of the interface (issue: "at the right
+    # depth within one element size"), and not before the cut has reached it
+    assert abs(edge - cfg.tissue_thickness) <= h
+    assert all(not r.bone_contact for r in res[:first])
+    # first-contact time against the kinematics: edge from -20 um at 1 cm/s
+    t_expected = (cfg.tissue_thickness + 2e-5) / 0.01
+    assert model.bone_contact_time == pytest.approx(t_expected, abs=h / 0.01)
+    # the force jumps: the step onto the bone exceeds 10x the mean of the last mm of tissue
+    before = [-r.force[2] for r in res[:first]
+              if cfg.tissue_thickness - r.remaining_thickness > cfg.tissue_thickness - 1e-3]
+    assert -res[first].force[2] > 10 * np.mean(before)
+
+
+def test_slicing_lowers_the_cutting_force_as_press_and_slice_mechanics_predicts():
+    # frictionless thin blade on elastic tissue at the source's slicing angles: the pressing
+    # force is the process-zone share G_c w / (1 + xi^2) (Atkins, Xu & Jeronimidis 2004) plus
+    # the wedge's contact on the faces and the front, which does not depend on xi; the slicing
+    # force is xi G_c w / (1 + xi^2). Means over 1-2 mm of cut.
+    blade = BladeConfig(angle_deg=10.0, edge_radius=10e-6, thickness=0.1e-3, mu=0.0)
+    Gw = FractureConfig().G_c * 15e-3
+    Fz, contact = [], []
+    for alpha in (0.0, 30.0, 60.0):
+        xi = math.tan(math.radians(alpha))
+        model = TissueModel(cutting_config("fast", blade=blade, material=ELASTIC))
+        res = press(model, 2.0e-3, v=0.01, vx=0.01 * xi)
+        win = [r for r in res if 1e-3 <= model.config.tissue_thickness - r.remaining_thickness <= 2e-3]
+        F_z, F_x = np.mean([-r.force[2] for r in win]), np.mean([-r.force[0] for r in win])
+        # the slicing force is the process zone's alone (no friction): exact to round-off
+        assert F_x == pytest.approx(xi * Gw / (1 + xi * xi), rel=1e-6, abs=1e-9)
+        Fz.append(F_z)
+        contact.append(F_z - Gw / (1 + xi * xi))
+    assert Fz[0] > Fz[1] > Fz[2]
+    # the contact share is the same at every angle (frictionless flanks slip in any direction);
+    # measured 0.107 G_c w for this 0.1 mm blade; 1% of G_c w covers the sampling of the window
+    assert 0.0 < contact[0] < 0.2 * Gw
+    assert max(contact) - min(contact) < 0.01 * Gw
+
+
+def test_friction_share_redirects_with_slicing():
+    # with Coulomb friction the flank friction follows the faces' slip direction, so the
+    # pressing force still falls monotonically with the slicing ratio
+    Fz = []
+    for alpha in (0.0, 30.0, 60.0):
+        xi = math.tan(math.radians(alpha))
+        model = TissueModel(cutting_config("fast", material=ELASTIC))
+        res = press(model, 2.0e-3, v=0.01, vx=0.01 * xi)
+        Fz.append(np.mean([-r.force[2] for r in res[-5:]]))
+    assert Fz[0] > Fz[1] > Fz[2]
+
+
+def test_precut_slit_needs_no_fracture_energy_until_the_edge_reaches_its_bottom():
+    model = TissueModel(cutting_config("fast", material=ELASTIC))
+    model.precut(2e-3)
+    assert model.cut_depth == pytest.approx(2e-3)
+    res = press(model, 1.5e-3)
+    assert model.energies.fracture == 0.0
+    res = press(model, 2.5e-3, z0=1.5e-3)
+    assert model.energies.fracture == pytest.approx(
+        500.0 * 15e-3 * (2.5e-3 - model.config.fracture.process_zone_length - 2e-3), rel=1e-6)
+
+
+def test_snapshot_restore_repeats_a_cut_bit_for_bit():
+    model = TissueModel(cutting_config("fast"))
+    press(model, 1.0e-3)
+    snap = model.snapshot()
+    a = press(model, 1.6e-3, z0=1.0e-3)
+    model.restore(snap)
+    b = press(model, 1.6e-3, z0=1.0e-3)
+    assert [r.cut_depth for r in a] == [r.cut_depth for r in b]
+    assert np.array_equal(np.array([r.force for r in a]), np.array([r.force for r in b]))
+    model.reset()
+    assert model.cut_depth == 0.0 and model.energies.fracture == 0.0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(fracture=FractureConfig(tau_c=1.0), tissue_growth=1.2), "tissue_growth"),
+    (dict(fracture=FractureConfig(), h_cut=1e-3), "too coarse"),
+    (dict(fracture=FractureConfig(), cut_y=5e-3), "mid-width"),
+    (dict(fracture=FractureConfig(), blade=None), "needs a blade"),
+])
+def test_invalid_cutting_configs_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        TissueConfig(**kwargs)
+
+
+@pytest.mark.parametrize("field, value", [("tau_c", 0.0), ("G_c", -1.0),
+                                          ("process_zone_length", 0.0),
+                                          ("slicing_law", "sawing")])
+def test_invalid_fracture_parameters_raise(field, value):
+    with pytest.raises(ValueError, match=field):
+        FractureConfig(**{field: value})
+
+
+def test_blade_off_the_cut_plane_and_foreign_mesh_raise():
+    cfg = cutting_config("fast")
+    model = TissueModel(cfg)
+    with pytest.raises(ValueError, match="cut plane"):
+        model.step(0.01, (Y + 1e-4, 0.0))
+    with pytest.raises(ValueError, match="mesh must be None"):
+        TissueModel(cfg, mesh=model.mesh)
+    with pytest.raises(ValueError, match="precut"):
+        TissueModel(TissueConfig()).precut(1e-3)
+    assert CUTTING_BLADE.thickness == 0.3e-3
