@@ -1140,6 +1140,12 @@ class TissueModel:
         return self._time
 
     @property
+    def symmetric_half(self) -> bool:
+        """True for a cuttable model: its mesh is the half y <= y_cut of the symmetric scene
+        (results are those of the whole body)."""
+        return self._sym != 1.0
+
+    @property
     def cut_depth(self) -> float:
         """Depth of the cut below the original surface, m: where the edge process zone has
         separated the tissue, or deeper where the crack ran ahead of the edge (0 without cutting

@@ -27,10 +27,16 @@ def plot_state(model, path: str | Path, scale: float = 1.0, window: tuple | None
     act = model.active
     polys = X[model.mesh.elements[act]] * 1e3
     tr = model.tresca()[act] / 1e3
+    layer = model.layer[act]
+    if model.symmetric_half:  # a cut model meshes the half y <= y_cut: draw its mirror image too
+        mirror = polys.copy()
+        mirror[..., 0] = 2e3 * model.config.y_cut - mirror[..., 0]
+        polys, tr, layer = np.concatenate([polys, mirror]), np.tile(tr, 2), np.tile(layer, 2)
+        X = np.vstack([X, np.column_stack([2.0 * model.config.y_cut - X[:, 0], X[:, 1]])])
     fig, ax = plt.subplots(figsize=(7, 4.5))
     pc = PolyCollection(polys, array=tr, cmap="viridis", edgecolors="k", linewidths=0.15)
     ax.add_collection(pc)
-    bone = model.layer[act] == 1
+    bone = layer == 1
     if np.any(bone):
         ax.add_collection(PolyCollection(polys[bone], facecolors="none", edgecolors="0.6",
                                          linewidths=0.3))
