@@ -40,8 +40,8 @@ def run_angle(fidelity: str, angle_deg: float, past_bone: float, snapshots: tupl
               outdir: Path | None) -> dict:
     """Press-and-slice at ``angle_deg`` down to ``past_bone`` (m) below the interface. Returns
     the histories: t (s), depth (edge depth, m), F_n (pressing force on the blade, N, > 0
-    resisting), F_s (slicing force, N, > 0 resisting), cut (cut depth, m), bone (flag), and
-    the wall time."""
+    resisting), F_s (slicing force, N, > 0 resisting), F_f (summed friction force magnitude on
+    the faces, N), cut (cut depth, m), bone (flag), and the wall time."""
     cfg = cutting_config(fidelity)
     dt = FIDELITIES[fidelity].dt
     model = TissueModel(cfg)
@@ -49,7 +49,7 @@ def run_angle(fidelity: str, angle_deg: float, past_bone: float, snapshots: tupl
     z0 = -2e-5
     z_end = cfg.tissue_thickness + past_bone
     n = int(math.ceil((z_end - z0) / (SPEED * dt)))
-    hist = {k: [] for k in ("t", "depth", "F_n", "F_s", "cut", "bone")}
+    hist = {k: [] for k in ("t", "depth", "F_n", "F_s", "F_f", "cut", "bone")}
     pending = sorted(snapshots)
     t0 = time.perf_counter()
     for k in range(1, n + 1):
@@ -59,6 +59,7 @@ def run_angle(fidelity: str, angle_deg: float, past_bone: float, snapshots: tupl
         hist["depth"].append(z)
         hist["F_n"].append(-r.force[2])
         hist["F_s"].append(-r.force[0])
+        hist["F_f"].append(r.friction_force)
         hist["cut"].append(r.cut_depth)
         hist["bone"].append(bool(r.bone_contact))
         while pending and z >= pending[0] and outdir is not None:
@@ -79,24 +80,26 @@ def run_angle(fidelity: str, angle_deg: float, past_bone: float, snapshots: tupl
 def features(h: dict) -> dict:
     """The source's talking points as numbers (forces in N, depths in mm)."""
     tt = h["tissue_thickness"]
-    depth, Fn, Fs, bone = h["depth"], h["F_n"], h["F_s"], h["bone"]
+    depth, Fn, Fs, Ff, bone = h["depth"], h["F_n"], h["F_s"], h["F_f"], h["bone"]
     in_tissue = (depth > 0) & (depth < tt) & ~bone
     first_cut = int(np.argmax(h["cut"] > 0)) if np.any(h["cut"] > 0) else 0
     i_bone = int(np.argmax(bone)) if bone.any() else None
     late = in_tissue & (depth > tt - 1.0e-3)
     mid = in_tissue & (depth > 1.0e-3) & (depth < 2.5e-3)
     slope = np.polyfit(depth[in_tissue & (depth > 0.5e-3)], Fn[in_tissue & (depth > 0.5e-3)], 1)[0]
-    friction_peak = int(np.argmax(np.where(in_tissue, np.abs(Fs), -np.inf)))
+    friction_peak = int(np.argmax(np.where(in_tissue, Ff, -np.inf)))
     return {
         "initial_rupture": {"depth_mm": 1e3 * depth[first_cut], "F_n_N": float(Fn[first_cut]),
-                            "F_s_N": float(Fs[first_cut])},
+                            "F_s_N": float(Fs[first_cut]), "friction_N": float(Ff[first_cut])},
         "F_n_mean_1_to_2.5mm_N": float(Fn[mid].mean()),
         "F_n_slope_in_tissue_N_per_mm": float(slope * 1e-3),
         "F_n_mean_last_mm_N": float(Fn[late].mean()),
         "F_s_mean_1_to_2.5mm_N": float(Fs[mid].mean()),
         "F_s_mean_last_mm_N": float(Fs[late].mean()),
-        "F_s_peak_in_tissue": {"depth_mm": 1e3 * depth[friction_peak],
-                               "F_s_N": float(Fs[friction_peak])},
+        "friction_mean_1_to_2.5mm_N": float(Ff[mid].mean()),
+        "friction_mean_last_mm_N": float(Ff[late].mean()),
+        "friction_peak_in_tissue": {"depth_mm": 1e3 * depth[friction_peak],
+                                    "friction_N": float(Ff[friction_peak])},
         "bone_contact": None if i_bone is None else {
             "time_s": float(h["t"][i_bone]), "depth_mm": 1e3 * depth[i_bone],
             "F_n_N": float(Fn[i_bone]),
@@ -115,18 +118,19 @@ def _plot(runs: dict, tt: float, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharey="row")
+    fig, axes = plt.subplots(3, 2, figsize=(10, 10), sharey="row")
     for angle, h in runs.items():
         for col, (xkey, xs) in enumerate((("t", 1.0), ("depth", 1e3))):
-            axes[0, col].plot(h[xkey] * xs, h["F_n"], label=f"{angle:g} deg")
-            axes[1, col].plot(h[xkey] * xs, h["F_s"], label=f"{angle:g} deg")
-    for row, name in enumerate(("normal (pressing) force F_n (N)", "slicing (friction) force F_s (N)")):
+            for row, key in enumerate(("F_n", "F_s", "F_f")):
+                axes[row, col].plot(h[xkey] * xs, h[key], label=f"{angle:g} deg")
+    for row, name in enumerate(("normal (pressing) force F_n (N)", "slicing force F_x (N)",
+                                "friction on the faces, sum |f_T| (N)")):
         axes[row, 0].set_ylabel(name)
         axes[row, 0].set_yscale("symlog", linthresh=10.0)
         axes[row, 1].axvline(tt * 1e3, color="k", ls="--", lw=0.8)
         axes[row, 0].axvline(tt / SPEED, color="k", ls="--", lw=0.8)
-    axes[1, 0].set_xlabel("time (s)")
-    axes[1, 1].set_xlabel("edge depth (mm); dashed: tissue-bone interface")
+    axes[2, 0].set_xlabel("time (s)")
+    axes[2, 1].set_xlabel("edge depth (mm); dashed: tissue-bone interface")
     axes[0, 0].legend(title="slicing angle")
     fig.suptitle("Stage II: blade at 1 cm/s through 5 mm tissue onto 15 GPa bone")
     fig.tight_layout()
@@ -157,14 +161,17 @@ def main(argv=None) -> int:
     tt = next(iter(runs.values()))["tissue_thickness"]
     _plot(runs, tt, args.out / "forces.png")
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    lines = ["| angle | rupture F_n (N) | F_n 1-2.5 mm (N) | F_n slope (N/mm) | F_s 1-2.5 mm (N) | "
-             "F_s last mm (N) | F_n last mm (N) | F_n on bone (N) | jump | balance |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| angle | rupture F_n (N) | rupture friction (N) | F_n 1-2.5 mm (N) | F_n slope (N/mm) | "
+             "F_x 1-2.5 mm (N) | friction 1-2.5 mm (N) | friction last mm (N) | F_n last mm (N) | "
+             "F_n on bone (N) | jump | balance |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, f in summary.items():
         b = f["bone_contact"] or {"F_n_N": float("nan"), "jump_ratio": float("nan")}
-        lines.append(f"| {key} | {f['initial_rupture']['F_n_N']:.2f} | {f['F_n_mean_1_to_2.5mm_N']:.2f} | "
+        lines.append(f"| {key} | {f['initial_rupture']['F_n_N']:.2f} | "
+                     f"{f['initial_rupture']['friction_N']:.2f} | {f['F_n_mean_1_to_2.5mm_N']:.2f} | "
                      f"{f['F_n_slope_in_tissue_N_per_mm']:.2f} | {f['F_s_mean_1_to_2.5mm_N']:.2f} | "
-                     f"{f['F_s_mean_last_mm_N']:.2f} | {f['F_n_mean_last_mm_N']:.2f} | "
+                     f"{f['friction_mean_1_to_2.5mm_N']:.2f} | {f['friction_mean_last_mm_N']:.2f} | "
+                     f"{f['F_n_mean_last_mm_N']:.2f} | "
                      f"{b['F_n_N']:.1f} | {b['jump_ratio']:.1f}x | "
                      f"{100 * f['energy_balance_error_rel']:.2f}% |")
     (args.out / "summary.md").write_text("\n".join(lines) + "\n")

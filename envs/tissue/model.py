@@ -106,7 +106,11 @@ class StepResult:
     remaining_thickness : tissue left between the blade edge and the bone (or rigid base), m
         (tissue_thickness - edge depth; negative once the edge is below the interface).
     released : cut-front node pairs released in this step.
-    energy_release_rate : (4,) (G_I, G_II, G_III, G_slice) at the cut front after the step, J/m^2.
+    energy_release_rate : (4,) (G_I, G_II, G_III, G_edge) at the cut front after the step,
+        J/m^2: the virtual-crack-closure rates and the edge process zone's rate
+        F_n (1 + xi^2) / w (= G_c while the edge cuts).
+    friction_force : summed magnitude of the Coulomb (tangential) contact forces on the blade's
+        faces, N (the "frictional contact force" of FE codes; not a resultant).
     """
 
     time: float
@@ -123,6 +127,7 @@ class StepResult:
     remaining_thickness: float
     released: int
     energy_release_rate: NDArray[np.float64]
+    friction_force: float
     account: dict = field(repr=False, compare=False)
 
     @property
@@ -1121,7 +1126,8 @@ class TissueModel:
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
             force_per_length=F_pl, cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
-            energy_release_rate=np.zeros(4), account=dict(self._E))
+            energy_release_rate=np.zeros(4), friction_force=float(ft_new.sum()) * sym * cfg.length_x,
+            account=dict(self._E))
 
     # ------------------------------------------------------------------ read access
     def _stored_bulk(self) -> float:

@@ -211,3 +211,26 @@ def test_blade_off_the_cut_plane_and_foreign_mesh_raise():
     with pytest.raises(ValueError, match="precut"):
         TissueModel(TissueConfig()).precut(1e-3)
     assert CUTTING_BLADE.thickness == 0.3e-3
+
+
+@pytest.mark.slow
+def test_mesh_objective_cutting_force_and_its_energy_consistency():
+    # issue floor: the mean cutting force over a depth window at element sizes h, h/2, h/4 at
+    # the cut: the two finest within 5%, and the mean force consistent with the dissipation
+    # and storage per unit advance within 5%. Preset blade, viscoelastic tissue, mu = 0.3;
+    # window 1.5-3.5 mm (8 rows of the coarsest mesh).
+    lo, hi = 1.5e-3, 3.5e-3
+    means = []
+    for h in (0.25e-3, 0.125e-3, 0.0625e-3):
+        model = TissueModel(cutting_config("default", h_cut=h))
+        press(model, lo)
+        e0 = model.energies
+        res = press(model, hi, z0=lo)
+        e1 = res[-1].energies
+        F = np.array([-r.force[2] for r in res])
+        mean = float(np.mean(F))
+        means.append(mean)
+        dissipated = sum(getattr(e1, k) - getattr(e0, k)
+                         for k in ("fracture", "friction", "viscous", "removed", "stored"))
+        assert mean * (hi - lo) == pytest.approx(dissipated, rel=0.05)
+    assert abs(means[1] - means[2]) <= 0.05 * means[2]

@@ -1,0 +1,103 @@
+"""Benchmark of the cutting presets (envs.tissue.presets): run time against force error.
+
+Scenario: the source's Stage II cut, the preset scalpel wedge pressing at 1 cm/s (no slicing)
+from 20 um above the surface through 5 mm of tissue until 20 um into the bone. For each
+fidelity preset the table gives the mesh, the wall time per step and per full cut (one core:
+thread counts set to 1 below), steps per second, and the error of its pressing-force history
+against the reference (the finest mesh at the smallest step, run in the same invocation):
+RMS and peak of F_n - F_n,ref over the tissue phase, relative to the RMS / peak of F_n,ref (the
+reference is interpolated to the preset's depths), the error of the mean force over the cut,
+and the error of the bone-contact time.
+
+Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.0025]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from envs.tissue import TissueModel  # noqa: E402
+from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
+
+SPEED = 0.01
+
+
+def full_cut(h_cut: float, dt: float, max_iter: int = 100) -> dict:
+    """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings."""
+    cfg = cutting_config("default", h_cut=h_cut, contact_max_iter=max_iter)
+    model = TissueModel(cfg)
+    model.step(dt, (cfg.y_cut, -2e-5 - SPEED * dt), (0.0, 0.0, SPEED))  # warm-up: factorization
+    z0, z_end = -2e-5, cfg.tissue_thickness + 2e-5
+    n = int(math.ceil((z_end - z0) / (SPEED * dt)))
+    depth, Fn, bone, wall = [], [], [], []
+    for k in range(1, n + 1):
+        z = min(z0 + SPEED * dt * k, z_end)
+        t0 = time.perf_counter()
+        r = model.step(dt, (cfg.y_cut, z), (0.0, 0.0, SPEED))
+        wall.append(time.perf_counter() - t0)
+        depth.append(z)
+        Fn.append(-r.force[2])
+        bone.append(r.bone_contact)
+    e = model.energies
+    return dict(depth=np.array(depth), Fn=np.array(Fn), bone=np.array(bone), wall=np.array(wall),
+                t_bone=model.bone_contact_time, nodes=model.n_nodes, tt=cfg.tissue_thickness,
+                balance=e.balance_error / e.external_work, timing=dict(model.timing))
+
+
+def errors(run: dict, ref: dict) -> dict:
+    tissue = (run["depth"] > 0.2e-3) & ~run["bone"]
+    ref_t = ~ref["bone"]
+    F_ref = np.interp(run["depth"][tissue], ref["depth"][ref_t], ref["Fn"][ref_t])
+    d = run["Fn"][tissue] - F_ref
+    mean_run = np.trapezoid(run["Fn"][tissue], run["depth"][tissue])
+    mean_ref = np.trapezoid(F_ref, run["depth"][tissue])
+    return dict(rms=math.sqrt(np.mean(d ** 2)) / math.sqrt(np.mean(F_ref ** 2)),
+                peak=np.max(np.abs(d)) / np.max(np.abs(F_ref)),
+                mean=abs(mean_run / mean_ref - 1.0),
+                t_bone=abs(run["t_bone"] - ref["t_bone"]))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reference-h", type=float, default=0.0625e-3)
+    ap.add_argument("--reference-dt", type=float, default=0.0025)
+    args = ap.parse_args(argv)
+    print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
+          f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
+    t0 = time.perf_counter()
+    ref = full_cut(args.reference_h, args.reference_dt, max_iter=400)
+    print(f"reference h = {args.reference_h * 1e3:g} mm, dt = {args.reference_dt * 1e3:g} ms: "
+          f"{ref['nodes']} nodes, {time.perf_counter() - t0:.1f} s, bone contact at "
+          f"{ref['t_bone']:.4f} s", flush=True)
+    print("| preset | h_cut (mm) | dt (ms) | nodes | ms/step (mean) | ms/step (median) | steps/s | "
+          "s per full cut | RMS err F_n | peak err F_n | mean-force err | bone time err (ms) | "
+          "energy balance |")
+    print("|" + "---|" * 13)
+    for name, fid in FIDELITIES.items():
+        run = full_cut(fid.h_cut, fid.dt)
+        err = errors(run, ref)
+        w = run["wall"]
+        print(f"| {name} | {fid.h_cut * 1e3:g} | {fid.dt * 1e3:g} | {run['nodes']} | "
+              f"{1e3 * w.mean():.2f} | {1e3 * np.median(w):.2f} | {1.0 / w.mean():.0f} | "
+              f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {100 * err['peak']:.1f}% | "
+              f"{100 * err['mean']:.1f}% | {1e3 * err['t_bone']:.1f} | "
+              f"{100 * run['balance']:.2f}% |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
