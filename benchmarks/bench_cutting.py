@@ -9,7 +9,10 @@ RMS and peak of F_n - F_n,ref over the tissue phase, relative to the RMS / peak 
 reference is interpolated to the preset's depths), the error of the mean force over the cut,
 and the error of the bone-contact time.
 
-Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.0025]
+(Steps are split internally so that the blade travels at most half an element per substep:
+at 1 cm/s the reference's 5 ms steps run as 2.5 ms substeps.)
+
+Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.005]
 """
 
 from __future__ import annotations
@@ -36,9 +39,9 @@ from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
 SPEED = 0.01
 
 
-def full_cut(h_cut: float, dt: float, max_iter: int = 100) -> dict:
+def full_cut(h_cut: float, dt: float) -> dict:
     """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings."""
-    cfg = cutting_config("default", h_cut=h_cut, contact_max_iter=max_iter)
+    cfg = cutting_config("default", h_cut=h_cut)
     model = TissueModel(cfg)
     model.step(dt, (cfg.y_cut, -2e-5 - SPEED * dt), (0.0, 0.0, SPEED))  # warm-up: factorization
     z0, z_end = -2e-5, cfg.tissue_thickness + 2e-5
@@ -55,7 +58,8 @@ def full_cut(h_cut: float, dt: float, max_iter: int = 100) -> dict:
     e = model.energies
     return dict(depth=np.array(depth), Fn=np.array(Fn), bone=np.array(bone), wall=np.array(wall),
                 t_bone=model.bone_contact_time, nodes=model.n_nodes, tt=cfg.tissue_thickness,
-                balance=e.balance_error / e.external_work, timing=dict(model.timing))
+                balance=e.balance_error / e.external_work, timing=dict(model.timing),
+                cut=model.cut_depth, snaps=model.snap_events, deferred=model.deferred_releases)
 
 
 def errors(run: dict, ref: dict) -> dict:
@@ -74,15 +78,17 @@ def errors(run: dict, ref: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference-h", type=float, default=0.0625e-3)
-    ap.add_argument("--reference-dt", type=float, default=0.0025)
+    ap.add_argument("--reference-dt", type=float, default=0.005)
     args = ap.parse_args(argv)
     print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
     t0 = time.perf_counter()
-    ref = full_cut(args.reference_h, args.reference_dt, max_iter=400)
+    ref = full_cut(args.reference_h, args.reference_dt)
     print(f"reference h = {args.reference_h * 1e3:g} mm, dt = {args.reference_dt * 1e3:g} ms: "
           f"{ref['nodes']} nodes, {time.perf_counter() - t0:.1f} s, bone contact at "
-          f"{ref['t_bone']:.4f} s", flush=True)
+          f"{ref['t_bone']:.4f} s, cut depth {ref['cut'] * 1e3:.3f} mm, energy balance "
+          f"{100 * ref['balance']:.2f}%, {ref['snaps']} snaps, {ref['deferred']} deferred releases",
+          flush=True)
     print("| preset | h_cut (mm) | dt (ms) | nodes | ms/step (mean) | ms/step (median) | steps/s | "
           "s per full cut | RMS err F_n | peak err F_n | mean-force err | bone time err (ms) | "
           "energy balance |")
