@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.tissue.blade import signed_distance
-from envs.tissue.kernels import contact_newton, contact_post, edge_normals
+from envs.tissue.kernels import contact_solve, edge_normals
 
 __all__ = ["ContactConvergenceError", "ContactSolution", "solve_contact", "nodal_forces"]
 
@@ -141,41 +141,16 @@ def solve_contact(X: NDArray[np.float64], u_free: NDArray[np.float64], W: NDArra
     u0 = u_free if u_start is None else u_start
     have = jinv is not None and jinv.shape == (3 * m, 3 * m)
     jinv_in = jinv if have else np.zeros((0, 0))
-    u, f, gap, n2, s_T, pn, slip, it, rn, ok, jinv_out = contact_newton(
-        X, u_free, u0, W, blade_pos, verts, NR, float(r), anchors, kn, kt, float(mu), float(tol),
-        int(max_iter), jinv_in, have)
-    if not ok and (u_start is not None or have):
-        # the warm start can lie in a region where the semismooth iteration cycles (a node at
-        # the edge of the contact zone flipping in and out): restart cold from u_free
-        it0 = it
-        u, f, gap, n2, s_T, pn, slip, it, rn, ok, jinv_out = contact_newton(
-            X, u_free, u_free, W, blade_pos, verts, NR, float(r), anchors, kn, kt, float(mu),
-            float(tol), 2 * int(max_iter), np.zeros((0, 0)), False)
-        it += it0
-    if not ok:
-        # penalty continuation: a softer penalty makes the problem nearly linear; stiffen it in
-        # steps of 10, each started from the previous solution (robust for a deep first contact
-        # of a rounded edge between two nodes, where plain Newton cycles between the nodes)
-        u_c = u_free
-        total = it
-        for scale in (1e-4, 1e-3, 1e-2, 1e-1, 1.0):
-            u_c, f, gap, n2, s_T, pn, slip, it, rn, ok, jinv_out = contact_newton(
-                X, u_free, u_c, W, blade_pos, verts, NR, float(r), anchors, scale * kn,
-                scale * kt, float(mu), float(tol), 2 * int(max_iter), np.zeros((0, 0)), False)
-            total += it
-            if not ok:
-                break
-        u, it = u_c, total
+    (u, f, gap, n2, s_T, pn, slip, it, rn, ok, jinv_out, new_anchor, slide, ft_mag, pen, active,
+     friction_work) = contact_solve(X, u_free, u0, u_start is not None, W, blade_pos, verts, NR,
+                                    float(r), anchors, kn, kt, float(mu), float(tol),
+                                    int(max_iter), jinv_in, have)
     if not ok:
         raise ContactConvergenceError(
             f"contact iteration did not converge in {max_iter} iterations (residual {rn:.3e} m, "
             f"tolerance {tol:.3e} m)",
             {"u": u, "f": f, "gap": gap, "residual": rn, "iterations": it},
         )
-    active = gap < 0.0
-    new_anchor, slide, ft_mag, pen = contact_post(f, gap, n2, s_T, pn, slip, anchors, kn, kt,
-                                                  float(mu))
-    friction_work = mu * pn * slide
     return ContactSolution(u=u, f=f, gap=gap, active=active, normal=n2, anchors=new_anchor,
                            slip=slip, friction_work=friction_work, penalty_energy=pen,
                            iterations=int(it), jinv=jinv_out, slide=slide, ft=ft_mag)

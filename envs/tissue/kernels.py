@@ -19,9 +19,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["edge_normals", "gaps", "contact_newton", "candidate_gaps", "history_rhs", "history_update",
-           "gather_compliance", "contact_post", "contact_summary", "blade_work", "contact_gather",
-           "contact_scatter", "contact_account"]
+__all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
+           "history_update", "gather_compliance", "contact_post", "contact_summary", "blade_work",
+           "contact_select", "contact_set", "contact_gather", "contact_scatter", "contact_account",
+           "band_solve_many"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -396,6 +397,49 @@ def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
 
 
 @njit(cache=True)
+def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter,
+                  Jinv0, have_jinv):
+    """:func:`contact_newton` with the fallbacks of :func:`envs.tissue.contact.solve_contact`,
+    then :func:`contact_post`, in one compiled call (the Python wrapper cost ~30 us a step).
+
+    ``warm``: u_start is a warm start (u_free + W f_previous), not u_free itself. If the
+    (warm-started or chord-started) iteration does not converge it is restarted cold from u_free
+    (2 x max_iter): a warm start can cycle, a node at the edge of the contact zone flipping in
+    and out. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1, each from the
+    previous solution (a softer penalty is nearly linear; robust for a deep first contact of a
+    rounded edge between two nodes, where plain Newton cycles between them).
+
+    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, new anchors,
+    slide, |f_T|, penalty energy, active, friction work); the last six are only meaningful when
+    converged."""
+    u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+        X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0, have_jinv)
+    if not ok and (warm or have_jinv):
+        it0 = it
+        u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+            X, u_free, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, 2 * max_iter,
+            np.zeros((0, 0)), False)
+        it += it0
+    if not ok:
+        u_c = u_free
+        total = it
+        for scale in (1e-4, 1e-3, 1e-2, 1e-1, 1.0):
+            u_c, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+                X, u_free, u_c, W, bp, V, NR, r, anc, scale * kn, scale * kt, mu, tol,
+                2 * max_iter, np.zeros((0, 0)), False)
+            total += it
+            if not ok:
+                break
+        u = u_c
+        it = total
+    new_anchor, slide, ftm, pen = contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu)
+    active = gap < 0.0
+    fw = mu * pn * slide
+    return (u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, new_anchor, slide, ftm, pen, active,
+            fw)
+
+
+@njit(cache=True)
 def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap, has_ap):
     """Scatter the active nodal contact forces into f_ip / f_ap (in place) and sum them.
 
@@ -504,8 +548,49 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, ux_old, ux
 
 
 @njit(cache=True)
+def _same_nodes(a, b):
+    """Whether the node lists a and b are equal (np.array_equal costs ~15 us from Python)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def contact_select(X, u_ip, cand, by, bz, V, NR, r, margin):
+    """(k,) bool: the candidates ``cand`` (k,) whose deformed position (reference X (N, 2) plus
+    the in-plane displacement vector u_ip) lies closer than ``margin`` (m) to the blade at
+    (by, bz), or inside it: the nodes the contact solve starts with."""
+    return candidate_gaps(X, u_ip, cand, by, bz, V, NR, r) < margin
+
+
+@njit(cache=True)
+def contact_set(cand, sel, slot):
+    """The selected candidates S = cand[sel] (m,), their slots in the cached compliance (slot:
+    (N,) node -> slot, -1 when its columns are not computed yet) and whether any is missing."""
+    m = 0
+    for i in range(cand.shape[0]):
+        if sel[i]:
+            m += 1
+    S = np.empty(m, dtype=np.int64)
+    slots = np.empty(m, dtype=np.int64)
+    missing = False
+    j = 0
+    for i in range(cand.shape[0]):
+        if sel[i]:
+            S[j] = cand[i]
+            slots[j] = slot[cand[i]]
+            if slots[j] < 0:
+                missing = True
+            j += 1
+    return S, slots, missing
+
+
+@njit(cache=True)
 def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
-                   fc_ip_old, fc_ap_old, has_ap):
+                   fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes):
     """Inputs of the condensed contact solve for the selected candidate nodes ``S`` (m,).
 
     slots : (m,) their slots in the cached compliance W_ip (2s, 2s) / W_ap (s, s). X : (N, 2)
@@ -513,17 +598,29 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
     (y, z, x) and fc_ip_old / fc_ap_old : displacements, blade and contact forces (N/m) of the
     previous step. anchor : (N, 3) stick anchors relative to the blade, NaN for a node not in
     contact (its anchor is then its previous position relative to the previous blade).
+    kn, kt : (N,) nodal penalty stiffnesses. W_prev : the condensed compliance last gathered
+    from this factor, for the nodes W_nodes: reused as is when S is the same set (steady
+    pressing and sliding), since the cached columns of a node never change. jinv_nodes : the
+    nodes of the previous step's inverse iteration matrix.
     Returns (W (3m, 3m), Xs (m, 2), u_free (m, 3), anchors (m, 3), u_start (m, 3) =
-    u_free + W f_previous, warm: any previous force on these nodes), node-major (y, z, x)."""
+    u_free + W f_previous, warm: any previous force on these nodes, kn (m,), kt (m,), whether
+    S is jinv_nodes (its chord start applies)), node-major (y, z, x)."""
     m = S.shape[0]
-    W = gather_compliance(W_ip, W_ap, slots, has_ap)
+    if _same_nodes(S, W_nodes):
+        W = W_prev
+    else:
+        W = gather_compliance(W_ip, W_ap, slots, has_ap)
     Xs = np.empty((m, 2))
     Uf = np.zeros((m, 3))
     anc = np.empty((m, 3))
+    kS = np.empty(m)
+    tS = np.empty(m)
     fp = np.zeros(3 * m)
     warm = False
     for i in range(m):
         k = S[i]
+        kS[i] = kn[k]
+        tS[i] = kt[k]
         Xs[i, 0] = X[k, 0]
         Xs[i, 1] = X[k, 1]
         Uf[i, 0] = u_ip[2 * k]
@@ -550,7 +647,7 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
         for i in range(m):
             for a in range(3):
                 u0[i, a] += Wf[3 * i + a]
-    return W, Xs, Uf, anc, u0, warm
+    return W, Xs, Uf, anc, u0, warm, kS, tS, _same_nodes(S, jinv_nodes)
 
 
 @njit(cache=True)
@@ -700,3 +797,36 @@ def history_rhs(aKq, KGu, sumGg, dofs):
         d = dofs[j]
         out[j] = -(aKq[d] - sumGg * KGu[d])
     return out
+
+
+@njit(cache=True, fastmath={"contract"})
+def band_solve_many(c, B):
+    """X (n, k) with L L^T X = B for B (n, k) (row-major, in the factor's elimination order) and
+    L in LAPACK lower band storage c (w + 1, n), c[d, j] = L[j + d, j].
+
+    The column-oriented (axpy) sweeps of dtbsv, done for all k right-hand sides at once: each
+    update is a contiguous row of k values, so one pass over the factor serves them all (3-4x
+    faster than 90 dtbsv pairs: the compliance columns of the ~45 nodes a punch touches at once).
+    Only FMA contraction is allowed (no reassociation): x - l y is then rounded once, as in
+    OpenBLAS's daxpy, so the columns are bit-identical to those of per-column dtbsv sweeps."""
+    w1, n = c.shape
+    w = w1 - 1
+    k = B.shape[1]
+    X = B.copy()
+    for j in range(n):  # forward: L y = b
+        d0 = c[0, j]
+        for q in range(k):
+            X[j, q] /= d0
+        for d in range(1, min(w, n - 1 - j) + 1):
+            lv = c[d, j]
+            for q in range(k):
+                X[j + d, q] -= lv * X[j, q]
+    for j in range(n - 1, -1, -1):  # backward: L^T x = y, L[j, j - d] = c[d, j - d]
+        d0 = c[0, j]
+        for q in range(k):
+            X[j, q] /= d0
+        for d in range(1, min(w, j) + 1):
+            lv = c[d, j - d]
+            for q in range(k):
+                X[j - d, q] -= lv * X[j, q]
+    return X

@@ -37,8 +37,8 @@ from envs.tissue.blade import blade_core
 from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, solve_contact
 from envs.tissue.element import D_G, M_VEC, element_matrices
-from envs.tissue.kernels import (candidate_gaps, contact_account, contact_gather, contact_scatter,
-                                 edge_normals, history_rhs, history_update)
+from envs.tissue.kernels import (contact_account, contact_gather, contact_scatter, contact_select,
+                                 contact_set, edge_normals, history_rhs, history_update)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               node_tributary_length, structured_mesh)
@@ -180,6 +180,8 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
+        self.W_S = np.zeros((0, 0))  # condensed compliance last gathered, of the nodes W_nodes
+        self.W_nodes = np.zeros(0, dtype=np.int64)
 
 
 class TissueModel:
@@ -598,26 +600,27 @@ class TissueModel:
         ip, ap = self._ip, self._ap
         has_ap = bool(self.n_ap)
         c = self._cand
-        gap0 = candidate_gaps(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
-                              self._verts, self._nr, self._r)
         margin = 2.0 * cfg.h_cut + math.hypot(blade_new[0] - self._blade[0],
                                               blade_new[1] - self._blade[1])
-        sel = gap0 < margin
-        S = c[sel]
+        sel = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
+                             self._verts, self._nr, self._r, margin)
         tol = cfg.contact_tol * cfg.h_cut
         for _attempt in range(6):
+            S, slots, missing = contact_set(c, sel, fac.slot)
             if S.size == 0:
                 return S, None, u_ip_new, u_ap_new
-            slots = self._ensure_cols(fac, S)
-            W, Xs, Uf, anc, u0, warm = contact_gather(
+            if missing:
+                slots = self._ensure_cols(fac, S)
+            W, Xs, Uf, anc, u0, warm, kn, kt, same = contact_gather(
                 S, slots, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u, fac.W_ip, fac.W_ap,
-                self._anchor, self._blade, ip.f_c, ap.f_c, has_ap)
+                self._anchor, self._blade, ip.f_c, ap.f_c, has_ap, self._kn, self._kt,
+                fac.W_nodes, fac.W_S, self._jinv_nodes)
+            fac.W_S, fac.W_nodes = W, S  # the gathered compliance, reused while S is unchanged
             try:
-                sol = solve_contact(Xs, Uf, W, blade_new, self._verts, self._r, anc,
-                                    self._kn[S], self._kt[S], cfg.blade.mu, tol,
-                                    int(cfg.contact_max_iter), u_start=u0 if warm else None,
-                                    normals=self._nr,
-                                    jinv=self._jinv if np.array_equal(S, self._jinv_nodes) else None)
+                sol = solve_contact(Xs, Uf, W, blade_new, self._verts, self._r, anc, kn, kt,
+                                    cfg.blade.mu, tol, int(cfg.contact_max_iter),
+                                    u_start=u0 if warm else None, normals=self._nr,
+                                    jinv=self._jinv if same else None)
             except ContactConvergenceError as err:
                 err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
                 raise
@@ -627,11 +630,10 @@ class TissueModel:
                 self._verts, self._nr, self._r)
             if any_bad:  # other candidates now penetrate: enlarge the set and redo
                 sel |= bad
-                S = c[sel]
                 continue
             self._jinv, self._jinv_nodes = sol.jinv, S
             return S, sol, u_ip_c, u_ap_c
-        raise ContactConvergenceError("contact set did not settle", {"nodes": S})
+        raise ContactConvergenceError("contact set did not settle", {"nodes": c[sel]})
 
     def _advance(self, dt, pose, velocity, prescribed) -> StepResult:
         cfg = self.config
