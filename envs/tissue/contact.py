@@ -34,6 +34,15 @@ class ContactConvergenceError(RuntimeError):
         self.state = state
 
 
+def not_converged(max_iter: int, tol: float, u, f, gap, rn: float, it: int) -> ContactConvergenceError:
+    """The error of a contact iteration that did not converge, with its last iterate."""
+    return ContactConvergenceError(
+        f"contact iteration did not converge in {max_iter} iterations (residual {rn:.3e} m, "
+        f"tolerance {tol:.3e} m)",
+        {"u": u, "f": f, "gap": gap, "residual": rn, "iterations": int(it)},
+    )
+
+
 @dataclass
 class ContactSolution:
     """Converged contact state of the m candidate nodes.
@@ -146,11 +155,7 @@ def solve_contact(X: NDArray[np.float64], u_free: NDArray[np.float64], W: NDArra
                                     float(r), anchors, kn, kt, float(mu), float(tol),
                                     int(max_iter), jinv_in, have)
     if not ok:
-        raise ContactConvergenceError(
-            f"contact iteration did not converge in {max_iter} iterations (residual {rn:.3e} m, "
-            f"tolerance {tol:.3e} m)",
-            {"u": u, "f": f, "gap": gap, "residual": rn, "iterations": it},
-        )
+        raise not_converged(max_iter, tol, u, f, gap, rn, it)
     return ContactSolution(u=u, f=f, gap=gap, active=active, normal=n2, anchors=new_anchor,
                            slip=slip, friction_work=friction_work, penalty_energy=pen,
                            iterations=int(it), jinv=jinv_out, slide=slide, ft=ft_mag)

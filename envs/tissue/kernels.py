@@ -22,7 +22,7 @@ from numba import njit
 __all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
            "history_update", "gather_compliance", "contact_post", "contact_summary", "blade_work",
            "contact_select", "contact_set", "contact_gather", "contact_scatter", "contact_account",
-           "band_solve_many"]
+           "contact_phase", "band_solve_many"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -783,6 +783,88 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ap_ol
                                  b_old, b_new, V, NR, r, N)
         fric += lost
     return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w)
+
+
+@njit(cache=True)
+def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap,
+                  cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old,
+                  fc_ap_old, ft_prev, kn, kt, bone_node, trib, V, NR, r, mu, tol, max_iter,
+                  has_ap, W_nodes, W_prev, jinv_nodes, jinv):
+    """The contact phase of a step in one compiled call: for the selected candidates (``sel``
+    (k,) over ``cand``, from :func:`contact_select`) :func:`contact_set`, :func:`contact_gather`,
+    :func:`contact_solve` and :func:`contact_scatter`, enlarging the set while other candidates
+    penetrate (at most 6 attempts, ``attempt`` of them done), then :func:`contact_account`.
+    Between these only the arrays the step keeps cross into Python (each returned array costs
+    ~1 us there).
+
+    slot (N,) node -> slot of its cached compliance columns (-1: not computed). W_nodes / W_prev
+    and jinv_nodes / jinv: the gathered compliance and the inverse iteration matrix of the
+    previous solve (reused for the same set). The other arguments are those of the kernels.
+
+    Returns (status, attempt, sel, S, u_ip, u_ap with the contact forces applied, account
+    (the tuple of :func:`contact_account`), Newton iterations, jinv of the solve, W, W_nodes,
+    and the last iterate u, f, gap, residual). status 0: done (S may be empty: no contact);
+    1: the columns of some node of S are missing (compute them and call again with the
+    returned sel and attempt); 2: the contact iteration did not converge (the iterate is
+    returned); 3: the set did not settle in 6 attempts. For status != 0 the account is that of
+    no contact."""
+    status = 3
+    S = np.zeros(0, dtype=np.int64)
+    m0 = np.zeros(0)
+    u = np.zeros((0, 3))
+    f = np.zeros((0, 3))
+    gap = m0
+    act = np.zeros(0, dtype=np.bool_)
+    pen = m0
+    ftm = m0
+    slide = m0
+    anc_new = np.zeros((0, 3))
+    jinv_out = np.zeros((0, 0))
+    rn = 0.0
+    it = 0
+    u_ip_c = u_ip
+    u_ap_c = u_ap
+    while attempt < 6:
+        S, slots, missing = contact_set(cand, sel, slot)
+        if S.shape[0] == 0:
+            status = 0
+            break
+        if missing:
+            status = 1
+            break
+        W, Xs, Uf, anc, u0, warm, kS, tS, same = contact_gather(
+            S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
+            fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes)
+        W_nodes = S
+        W_prev = W
+        have = same and jinv.shape[0] == 3 * S.shape[0]
+        (u, f, gap, nrm, sT, pn, slip, it, rn, ok, jinv_out, anc_new, slide, ftm, pen, act,
+         fw) = contact_solve(Xs, Uf, u0, warm, W, blade_new, V, NR, r, anc, kS, tS, mu, tol,
+                             max_iter, jinv if have else np.zeros((0, 0)), have)
+        if not ok:
+            status = 2
+            break
+        u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
+            u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, has_ap, cand, sel, X,
+            blade_new[0], blade_new[1], V, NR, r)
+        if any_bad:  # other candidates now penetrate: enlarge the set and redo
+            sel = sel | bad
+            attempt += 1
+            continue
+        status = 0
+        break
+    if status == 0:
+        acc = contact_account(S, act, f, pen, ftm, slide, anc_new, X, u_ip_old, u_ip_c, u_ap_old,
+                              u_ap_c, blade_old, blade_new, anchor, fc_ip_old, fc_ap_old,
+                              ft_prev, bone_node, trib, V, NR, r, has_ap)
+    else:
+        e = np.zeros(0, dtype=np.int64)
+        acc = contact_account(e, np.zeros(0, dtype=np.bool_), np.zeros((0, 3)), m0, m0, m0,
+                              np.zeros((0, 3)), X, u_ip_old, u_ip, u_ap_old, u_ap, blade_old,
+                              blade_new, anchor, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
+                              V, NR, r, has_ap)
+    return (status, attempt, sel, S, u_ip_c, u_ap_c, acc, it, jinv_out, W_prev, W_nodes, u, f,
+            gap, rn)
 
 
 @njit(cache=True)

@@ -35,10 +35,10 @@ from analytics.stress import tresca as _tresca
 from envs.tissue.assembly import assemble, dofmap_ap, dofmap_ip
 from envs.tissue.blade import blade_core
 from envs.tissue.config import TissueConfig
-from envs.tissue.contact import ContactConvergenceError, solve_contact
+from envs.tissue.contact import ContactConvergenceError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
-from envs.tissue.kernels import (contact_account, contact_gather, contact_scatter, contact_select,
-                                 contact_set, edge_normals, history_rhs, history_update)
+from envs.tissue.kernels import (contact_phase, contact_select, edge_normals, history_rhs,
+                                 history_update)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               node_tributary_length, structured_mesh)
@@ -237,7 +237,7 @@ class TissueModel:
                                               b.width, b.corner_radius)
             self._nr = edge_normals(self._verts)
         self._active = np.ones(self.mesh.n_elements, dtype=bool)
-        self._no_nodes = np.zeros(0, dtype=np.int64)
+        self._no_jinv = np.zeros((0, 0))
         self._rebuild()
         self.reset()
 
@@ -594,46 +594,41 @@ class TissueModel:
         """Condensed contact solve of one step on the candidates near the blade.
 
         Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new), solves
-        the selected set S and enlarges it while other candidates penetrate. Returns (S (m,),
-        ContactSolution or None when S is empty, u_ip, u_ap with the contact forces applied)."""
+        the selected set S and enlarges it while other candidates penetrate, and books the
+        result (:func:`envs.tissue.kernels.contact_phase`; compliance columns missing for S are
+        computed here). Returns (the tuple of :func:`envs.tissue.kernels.contact_account`,
+        Newton iterations, u_ip, u_ap with the contact forces applied)."""
         cfg = self.config
         ip, ap = self._ip, self._ap
-        has_ap = bool(self.n_ap)
         c = self._cand
         margin = 2.0 * cfg.h_cut + math.hypot(blade_new[0] - self._blade[0],
                                               blade_new[1] - self._blade[1])
         sel = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
                              self._verts, self._nr, self._r, margin)
         tol = cfg.contact_tol * cfg.h_cut
-        for _attempt in range(6):
-            S, slots, missing = contact_set(c, sel, fac.slot)
-            if S.size == 0:
-                return S, None, u_ip_new, u_ap_new
-            if missing:
-                slots = self._ensure_cols(fac, S)
-            W, Xs, Uf, anc, u0, warm, kn, kt, same = contact_gather(
-                S, slots, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u, fac.W_ip, fac.W_ap,
-                self._anchor, self._blade, ip.f_c, ap.f_c, has_ap, self._kn, self._kt,
-                fac.W_nodes, fac.W_S, self._jinv_nodes)
-            fac.W_S, fac.W_nodes = W, S  # the gathered compliance, reused while S is unchanged
-            try:
-                sol = solve_contact(Xs, Uf, W, blade_new, self._verts, self._r, anc, kn, kt,
-                                    cfg.blade.mu, tol, int(cfg.contact_max_iter),
-                                    u_start=u0 if warm else None, normals=self._nr,
-                                    jinv=self._jinv if same else None)
-            except ContactConvergenceError as err:
-                err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
-                raise
-            u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
-                u_ip_new, u_ap_new, sol.f, slots, fac.cols_ip, fac.cols_ap, self._free_ip,
-                self._free_ap, has_ap, c, sel, self.mesh.nodes, blade_new[0], blade_new[1],
-                self._verts, self._nr, self._r)
-            if any_bad:  # other candidates now penetrate: enlarge the set and redo
-                sel |= bad
-                continue
-            self._jinv, self._jinv_nodes = sol.jinv, S
-            return S, sol, u_ip_c, u_ap_c
-        raise ContactConvergenceError("contact set did not settle", {"nodes": c[sel]})
+        max_iter = int(cfg.contact_max_iter)
+        jinv = self._jinv if self._jinv is not None else self._no_jinv
+        attempt, status = 0, 1
+        while status == 1:
+            (status, attempt, sel, S, u_ip_c, u_ap_c, account, iters, jinv_new, fac.W_S,
+             fac.W_nodes, u, f, gap, rn) = contact_phase(
+                sel, attempt, c, fac.slot, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u,
+                fac.W_ip, fac.W_ap, fac.cols_ip, fac.cols_ap, self._free_ip, self._free_ap,
+                self._anchor, self._blade, blade_new, ip.f_c, ap.f_c, self._ft_prev, self._kn,
+                self._kt, self._bone_node, self._trib, self._verts, self._nr, self._r,
+                cfg.blade.mu, tol, max_iter, bool(self.n_ap), fac.W_nodes, fac.W_S,
+                self._jinv_nodes, jinv)
+            if status == 1:  # compliance columns missing for some node of S
+                self._ensure_cols(fac, S)
+        if status == 2:
+            err = not_converged(max_iter, tol, u, f, gap, rn, iters)
+            err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
+            raise err
+        if status == 3:
+            raise ContactConvergenceError("contact set did not settle", {"nodes": c[sel]})
+        if S.size:
+            self._jinv, self._jinv_nodes = jinv_new, S
+        return account, iters, u_ip_c, u_ap_c
 
     def _advance(self, dt, pose, velocity, prescribed) -> StepResult:
         cfg = self.config
@@ -698,26 +693,10 @@ class TissueModel:
         # ---- contact
         blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
         pen_energy, fric_work, w_blade, iters = 0.0, 0.0, 0.0, 0
-        has_ap = bool(self.n_ap)
         if cfg.blade is not None:
-            S = self._no_nodes
-            sol = None
-            if self._cand.size:
-                S, sol, u_ip_new, u_ap_new = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt)
-            if sol is None:
-                act = np.zeros(0, dtype=bool)
-                pen = ft_c = slide = np.zeros(0)
-                f_c, anc_c = np.zeros((0, 3)), np.zeros((0, 3))
-            else:
-                act, f_c, pen, ft_c, slide, anc_c = (sol.active, sol.f, sol.penalty_energy, sol.ft,
-                                                     sol.slide, sol.anchors)
-                iters = sol.iterations
-            (f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
-             bone_contact, pen_energy, fric_work, w_blade) = contact_account(
-                S, act, f_c, pen, ft_c, slide, anc_c, self.mesh.nodes, ip.u, u_ip_new,
-                ap.u, u_ap_new, self._blade, blade_new, self._anchor, ip.f_c, ap.f_c,
-                self._ft_prev, self._bone_node, self._trib, self._verts, self._nr, self._r,
-                has_ap)
+            ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
+              bone_contact, pen_energy, fric_work, w_blade), iters, u_ip_new,
+             u_ap_new) = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt)
         else:
             f_ip = np.zeros(self.n_ip)
             f_ap = np.zeros(self.n_ap)
