@@ -38,7 +38,7 @@ from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.kernels import (contact_phase, contact_select, edge_normals, history_rhs,
-                                 history_update)
+                                 history_step)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               node_tributary_length, structured_mesh)
@@ -730,13 +730,13 @@ class TissueModel:
             if blk is ap and self._ap_quiet and not self._any_prescribed and not u_new.any():
                 continue  # still no antiplane motion: nothing to update
             KG = self.KG_ip if blk is ip else self.KG_ap
-            du = u_new - blk.u
-            if p.n_modes:
-                y = KG @ du
-                v_, s_ = history_update(du, y, blk.q, blk.Kq, a, Gg, gam, cw, p.G_i)
+            if p.n_modes:  # du, K_G du and the history recursion in one compiled pass
+                du, v_, s_ = history_step(KG.indptr, KG.indices, KG.data, u_new, blk.u, blk.q,
+                                          blk.Kq, blk.KGu, a, Gg, gam, cw, p.G_i)
                 visc += v_
                 parts.append(s_)
-                blk.KGu += y
+            else:
+                du = u_new - blk.u
             Kel = self.Kel_ip if blk is ip else self.Kel_ap
             if self._any_prescribed and cons.size:
                 Ku = Kel @ u_new
