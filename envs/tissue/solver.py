@@ -91,10 +91,18 @@ class SPDSolver:
             if bw_c < bw:
                 perm, pos, bw = cand, pos_c, bw_c
         if bw <= max(64, n // 6):
-            Kp = coo if perm is None else K[perm][:, perm].tocoo()
             ab = np.zeros((bw + 1, n))
-            low = Kp.row >= Kp.col
-            np.add.at(ab, ((Kp.row - Kp.col)[low], Kp.col[low]), Kp.data[low])
+            if K.has_canonical_format:
+                # one entry per (row, col): place the lower triangle in band storage straight
+                # from the positions in the order (no permuted copy of K, no add.at; ~2 ms of a
+                # 5 ms factorization at 2888 DOFs), the same matrix as below
+                pr, pc = pos[coo.row], pos[coo.col]
+                low = pr >= pc
+                ab[(pr - pc)[low], pc[low]] = coo.data[low]
+            else:
+                Kp = coo if perm is None else K[perm][:, perm].tocoo()
+                low = Kp.row >= Kp.col
+                np.add.at(ab, ((Kp.row - Kp.col)[low], Kp.col[low]), Kp.data[low])
             c, info = lapack.dpbtrf(ab, lower=1)
             if info != 0:
                 raise ValueError("stiffness matrix is not positive definite: the supports leave "
