@@ -151,7 +151,7 @@ def solve_contact(X: NDArray[np.float64], u_free: NDArray[np.float64], W: NDArra
     have = jinv is not None and jinv.shape == (3 * m, 3 * m)
     jinv_in = jinv if have else np.zeros((0, 0))
     (u, f, gap, n2, s_T, pn, slip, it, rn, ok, jinv_out, new_anchor, slide, ft_mag, pen, active,
-     friction_work) = contact_solve(X, u_free, u0, u_start is not None, W, blade_pos, verts, NR,
+     friction_work, _) = contact_solve(X, u_free, u0, u_start is not None, W, blade_pos, verts, NR,
                                     float(r), anchors, kn, kt, float(mu), float(tol),
                                     int(max_iter), jinv_in, have)
     if not ok:

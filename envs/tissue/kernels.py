@@ -187,6 +187,7 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
 
 @njit(cache=True)
 def _residual(u, u_free, W, f, R):
+    """R = u - u_free - W f in place; returns (max |R|, |R|^2, W f)."""
     m = u.shape[0]
     fr = f.ravel()
     Wf = W @ fr
@@ -199,7 +200,7 @@ def _residual(u, u_free, W, f, R):
             r2 += v * v
             if abs(v) > rn:
                 rn = abs(v)
-    return rn, r2
+    return rn, r2, Wf
 
 
 @njit(cache=True)
@@ -226,7 +227,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     (a fresh inverse) as soon as the residual falls by less than half per iteration, so a
     steady step costs O(m^2) per iteration instead of O(m^3).
 
-    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv).
+    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, W f of the
+    returned iterate).
     """
     m = X.shape[0]
     u = u_start.copy()
@@ -239,12 +241,12 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     slip = np.zeros(m, dtype=np.bool_)
     R = np.zeros((m, 3))
     _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
-    rn, r2 = _residual(u, u_free, W, f, R)
+    rn, r2, Wf = _residual(u, u_free, W, f, R)
     act_prev = gap < 0.0
     n3 = 3 * m
     Jinv = Jinv0
     if rn <= tol and not np.any(act_prev):
-        return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv
+        return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv, Wf
     chord = have_jinv and Jinv0.shape[0] == n3
     J = np.empty((n3, n3))
     ut = np.empty((m, 3))
@@ -269,7 +271,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
                 for a in range(3):
                     ut[i, a] = u[i, a] + step * du[i, a]
             _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
-            rn_t, r2_t = _residual(ut, u_free, W, ft, Rt)
+            rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
             if chord or r2_t <= (1.0 - 1e-4 * step) * r2 or rn_t <= tol or step < 1e-3:
                 break
             step *= 0.5
@@ -287,6 +289,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         R[:, :] = Rt
         rn = rn_t
         r2 = r2_t
+        Wf = Wf_t
         dmax = np.max(np.abs(du)) * step
         act = gap < 0.0
         same = True
@@ -294,9 +297,9 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             if act[i] != act_prev[i]:
                 same = False
         if rn <= tol and dmax <= tol and same:
-            return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv
+            return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
         act_prev = act
-    return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv
+    return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf
 
 
 @njit(cache=True)
@@ -441,13 +444,13 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
     rounded edge between two nodes, where plain Newton cycles between them).
 
     Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, new anchors,
-    slide, |f_T|, penalty energy, active, friction work); the last six are only meaningful when
-    converged."""
-    u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+    slide, |f_T|, penalty energy, active, friction work, W f); the six after Jinv are only
+    meaningful when converged."""
+    u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
         X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0, have_jinv)
     if not ok and (warm or have_jinv):
         it0 = it
-        u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+        u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
             X, u_free, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, 2 * max_iter,
             np.zeros((0, 0)), False)
         it += it0
@@ -455,7 +458,7 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
         u_c = u_free
         total = it
         for scale in (1e-4, 1e-3, 1e-2, 1e-1, 1.0):
-            u_c, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv = contact_newton(
+            u_c, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
                 X, u_free, u_c, W, bp, V, NR, r, anc, scale * kn, scale * kt, mu, tol,
                 2 * max_iter, np.zeros((0, 0)), False)
             total += it
@@ -467,7 +470,7 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
     active = gap < 0.0
     fw = mu * pn * slide
     return (u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, new_anchor, slide, ftm, pen, active,
-            fw)
+            fw, Wf)
 
 
 @njit(cache=True)
@@ -621,7 +624,8 @@ def contact_set(cand, sel, slot):
 
 @njit(cache=True)
 def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
-                   fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes):
+                   fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes, Wf_f,
+                   Wf_prev):
     """Inputs of the condensed contact solve for the selected candidate nodes ``S`` (m,).
 
     slots : (m,) their slots in the cached compliance W_ip (2s, 2s) / W_ap (s, s). X : (N, 2)
@@ -632,12 +636,15 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
     kn, kt : (N,) nodal penalty stiffnesses. W_prev : the condensed compliance last gathered
     from this factor, for the nodes W_nodes: reused as is when S is the same set (steady
     pressing and sliding), since the cached columns of a node never change. jinv_nodes : the
-    nodes of the previous step's inverse iteration matrix.
+    nodes of the previous step's inverse iteration matrix. Wf_prev = W_prev Wf_f (3m,), the last
+    product of the previous contact iteration: the warm start reuses it when the previous forces
+    are Wf_f (the same product, so the same numbers).
     Returns (W (3m, 3m), Xs (m, 2), u_free (m, 3), anchors (m, 3), u_start (m, 3) =
     u_free + W f_previous, warm: any previous force on these nodes, kn (m,), kt (m,), whether
     S is jinv_nodes (its chord start applies)), node-major (y, z, x)."""
     m = S.shape[0]
-    if _same_nodes(S, W_nodes):
+    same_W = _same_nodes(S, W_nodes)
+    if same_W:
         W = W_prev
     else:
         W = gather_compliance(W_ip, W_ap, slots, has_ap)
@@ -674,7 +681,13 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
                 warm = True
     u0 = Uf.copy()
     if warm:
-        Wf = W @ fp
+        reuse = same_W and Wf_f.shape[0] == 3 * m
+        if reuse:
+            for a in range(3 * m):
+                if fp[a] != Wf_f[a]:
+                    reuse = False
+                    break
+        Wf = Wf_prev if reuse else W @ fp
         for i in range(m):
             for a in range(3):
                 u0[i, a] += Wf[3 * i + a]
@@ -820,7 +833,7 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ap_ol
 def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap,
                   cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old,
                   fc_ap_old, ft_prev, kn, kt, bone_node, trib, V, NR, r, mu, tol, max_iter,
-                  has_ap, W_nodes, W_prev, jinv_nodes, jinv):
+                  has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f, Wf_prev):
     """The contact phase of a step in one compiled call: for the selected candidates (``sel``
     (k,) over ``cand``, from :func:`contact_select`) :func:`contact_set`, :func:`contact_gather`,
     :func:`contact_solve` and :func:`contact_scatter`, enlarging the set while other candidates
@@ -830,11 +843,12 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
 
     slot (N,) node -> slot of its cached compliance columns (-1: not computed). W_nodes / W_prev
     and jinv_nodes / jinv: the gathered compliance and the inverse iteration matrix of the
-    previous solve (reused for the same set). The other arguments are those of the kernels.
+    previous solve (reused for the same set); Wf_prev = W_prev Wf_f, the last product of that
+    solve (see :func:`contact_gather`). The other arguments are those of the kernels.
 
     Returns (status, attempt, sel, S, u_ip, u_ap with the contact forces applied, account
     (the tuple of :func:`contact_account`), Newton iterations, jinv of the solve, W, W_nodes,
-    and the last iterate u, f, gap, residual). status 0: done (S may be empty: no contact);
+    Wf_f, Wf_prev for the next step, and the last iterate u, f, gap, residual). status 0: done (S may be empty: no contact);
     1: the columns of some node of S are missing (compute them and call again with the
     returned sel and attempt); 2: the contact iteration did not converge (the iterate is
     returned); 3: the set did not settle in 6 attempts. For status != 0 the account is that of
@@ -865,13 +879,15 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
             break
         W, Xs, Uf, anc, u0, warm, kS, tS, same = contact_gather(
             S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
-            fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes)
+            fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes, Wf_f, Wf_prev)
         W_nodes = S
         W_prev = W
         have = same and jinv.shape[0] == 3 * S.shape[0]
         (u, f, gap, nrm, sT, pn, slip, it, rn, ok, jinv_out, anc_new, slide, ftm, pen, act,
-         fw) = contact_solve(Xs, Uf, u0, warm, W, blade_new, V, NR, r, anc, kS, tS, mu, tol,
-                             max_iter, jinv if have else np.zeros((0, 0)), have)
+         fw, Wf) = contact_solve(Xs, Uf, u0, warm, W, blade_new, V, NR, r, anc, kS, tS, mu, tol,
+                                 max_iter, jinv if have else np.zeros((0, 0)), have)
+        Wf_f = f.ravel().copy()
+        Wf_prev = Wf
         if not ok:
             status = 2
             break
@@ -894,8 +910,8 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
                               np.zeros((0, 3)), X, u_ip_old, u_ip, u_ap_old, u_ap, blade_old,
                               blade_new, anchor, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
                               V, NR, r, has_ap)
-    return (status, attempt, sel, S, u_ip_c, u_ap_c, acc, it, jinv_out, W_prev, W_nodes, u, f,
-            gap, rn)
+    return (status, attempt, sel, S, u_ip_c, u_ap_c, acc, it, jinv_out, W_prev, W_nodes, Wf_f,
+            Wf_prev, u, f, gap, rn)
 
 
 @njit(cache=True)

@@ -182,6 +182,8 @@ class _Factor:
         self.nodes = np.zeros(0, dtype=np.int64)
         self.W_S = np.zeros((0, 0))  # condensed compliance last gathered, of the nodes W_nodes
         self.W_nodes = np.zeros(0, dtype=np.int64)
+        self.Wf_f = np.zeros(0)  # forces of the last contact solve with W_S, and W_S Wf_f
+        self.Wf = np.zeros(0)
 
 
 class TissueModel:
@@ -611,13 +613,13 @@ class TissueModel:
         attempt, status = 0, 1
         while status == 1:
             (status, attempt, sel, S, u_ip_c, u_ap_c, account, iters, jinv_new, fac.W_S,
-             fac.W_nodes, u, f, gap, rn) = contact_phase(
+             fac.W_nodes, fac.Wf_f, fac.Wf, u, f, gap, rn) = contact_phase(
                 sel, attempt, c, fac.slot, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u,
                 fac.W_ip, fac.W_ap, fac.cols_ip, fac.cols_ap, self._free_ip, self._free_ap,
                 self._anchor, self._blade, blade_new, ip.f_c, ap.f_c, self._ft_prev, self._kn,
                 self._kt, self._bone_node, self._trib, self._verts, self._nr, self._r,
                 cfg.blade.mu, tol, max_iter, bool(self.n_ap), fac.W_nodes, fac.W_S,
-                self._jinv_nodes, jinv)
+                self._jinv_nodes, jinv, fac.Wf_f, fac.Wf)
             if status == 1:  # compliance columns missing for some node of S
                 self._ensure_cols(fac, S)
         if status == 2:
