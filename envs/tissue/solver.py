@@ -134,8 +134,11 @@ class SPDSolver:
         if self._cu is None:
             return lapack.dpbtrs(self._c, b, lower=1)[0]
         bw = self.bandwidth
-        x = np.zeros(self.n)
-        x[start:] = blas.dtbsv(bw, self._c[:, start:], b[start:], lower=1)
+        if start == 0:  # (the per-step solves: no zero head to skip, no copy into one)
+            x = blas.dtbsv(bw, self._c, b, lower=1)
+        else:
+            x = np.zeros(self.n)
+            x[start:] = blas.dtbsv(bw, self._c[:, start:], b[start:], lower=1)
         return blas.dtbsv(bw, self._cu, x, lower=0, overwrite_x=1)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
