@@ -2,13 +2,18 @@
 
 Scenario (dt = 10 ms, no cutting): the blade presses from 20 um above the surface to a depth
 (1 s), then slices along x at 20 mm/s (1 s) while held at that depth. For each mesh size the table
-gives nodes, DOFs, steady steps per second (one core: run with OMP/OPENBLAS threads = 1, set
-below), the split of the step time (solve = history force + contact-free prediction; contact =
-condensed Newton; update = history and energy), the one-off factor time (factorization plus
-contact compliance columns), and the force error against the finest mesh of the family:
-max over the history of |F - F_finest| / max |F_finest| for F_z and F_x.
+gives nodes, DOFs, steps per second of the 200 timed steps (one core: run with OMP/OPENBLAS
+threads = 1, set below) with and without the one-off work they include ("steady": less the
+dt = 10 ms factorization and the contact compliance columns, which a longer run amortizes), the
+split of the step time (solve = history force + contact-free prediction; contact = condensed
+Newton and its book-keeping; update = history and energy), the one-off factor time, and the force
+error against the finest mesh of the family: max over the history of |F - F_finest| /
+max |F_finest| for F_z and F_x. The floor of the issue (>= 1000 steps/s with <= 2 % force error
+for pressing and sliding without cutting) is checked on the pressing default mesh
+(envs.tissue.pressing_config: the graded family at h_cut = 0.05 mm) with the punch, and printed
+below the table.
 
-Usage: python benchmarks/bench_tissue.py [--quick] [--plots DIR]
+Usage: python benchmarks/bench_tissue.py [--quick] [--repeat N] [--plots DIR]
 """
 
 from __future__ import annotations
@@ -29,13 +34,18 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from envs.tissue import BladeConfig, TissueConfig, TissueModel  # noqa: E402
+from envs.tissue.config import PRESSING_GRADING, PRESSING_H_CUT  # noqa: E402
 
 DT = 0.01
 N_PRESS = 100  # steps of the pressing phase (F_z is reported at its end)
 
 
+FLOOR_SPS, FLOOR_ERR = 1000.0, 0.02  # the issue's floor for pressing and sliding
+
+
 def scenario(cfg: TissueConfig, depth: float, n_press: int = 100, n_slide: int = 100):
-    """Run press + slide; returns (forces (n, 3) N, steady steps/s, timing dict, model)."""
+    """Run press + slide; returns (forces (n, 3) N, steps/s of the timed steps, timing dict, model);
+    timing["wall"] is their wall time, s."""
     model = TissueModel(cfg)
     y0 = cfg.y_cut
     F = []
@@ -52,14 +62,16 @@ def scenario(cfg: TissueConfig, depth: float, n_press: int = 100, n_slide: int =
     wall = time.perf_counter() - t0
     tm = dict(model.timing)
     tm["factor_first"] = t_first["factor"]
+    tm["wall"] = wall
     return np.array(F), (n_press + n_slide) / wall, tm, model
 
 
 FAMILIES = {
     # default family: uniform rows through the tissue depth (what cutting will need)
     "uniform": (dict(), [0.5e-3, 0.25e-3, 0.125e-3, 0.0625e-3]),
-    # pressing/sliding family: rows graded with depth (x1.25), fine band +-1.2 mm
-    "graded": (dict(tissue_growth=1.25, band_halfwidth=1.2e-3), [0.2e-3, 0.1e-3, 0.05e-3, 0.025e-3]),
+    # pressing/sliding family (envs.tissue.pressing_config): rows graded with depth (x1.25), fine
+    # band +-1.2 mm; the default pressing mesh is its h_cut = PRESSING_H_CUT
+    "graded": (PRESSING_GRADING, [0.2e-3, 0.1e-3, PRESSING_H_CUT, 0.025e-3]),
 }
 BLADES = {
     "wedge 30deg, r=25um, 0.5 mm deep": (BladeConfig(), 0.5e-3),
@@ -67,7 +79,8 @@ BLADES = {
 }
 
 
-def run(quick: bool = False) -> list[dict]:
+def run(quick: bool = False, repeat: int = 1) -> list[dict]:
+    """The table rows; each mesh is run ``repeat`` times (same forces), its fastest run kept."""
     rows = []
     for fam, (extra, sizes) in FAMILIES.items():
         if quick:
@@ -76,7 +89,8 @@ def run(quick: bool = False) -> list[dict]:
             results = []
             for h in sizes:
                 cfg = TissueConfig(h_cut=h, blade=blade, **extra)
-                F, sps, tm, model = scenario(cfg, depth)
+                F, sps, tm, model = max((scenario(cfg, depth) for _ in range(max(1, repeat))),
+                                        key=lambda res: res[1])
                 results.append((h, F, sps, tm, model))
             Fref = results[-1][1]
             scale = np.max(np.abs(Fref[:, 2]))
@@ -85,25 +99,50 @@ def run(quick: bool = False) -> list[dict]:
                 rows.append(dict(
                     family=fam, blade=bname, h=h, nodes=model.n_nodes,
                     dofs=model._free_ip.size + model._free_ap.size, sps=sps,
+                    steady=n / (tm["wall"] - tm["factor"]),
                     solve=1e6 * tm["solve"] / n, contact=1e6 * tm["contact"] / n,
                     update=1e6 * tm["update"] / n, factor=1e3 * (tm["factor_first"] + tm["factor"]),
                     err_z=np.max(np.abs(F[:, 2] - Fref[:, 2])) / scale,
                     err_x=np.max(np.abs(F[:, 0] - Fref[:, 0])) / scale,
-                    Fz=F[N_PRESS, 2], Fx=F[-1, 0], default=(fam == "uniform" and h == 0.25e-3)))
+                    Fz=F[N_PRESS, 2], Fx=F[-1, 0], default=(fam == "uniform" and h == 0.25e-3),
+                    pressing=(fam == "graded" and h == PRESSING_H_CUT),
+                    finest=(h == sizes[-1])))
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| family | blade | h_cut (mm) | nodes | free DOFs | steps/s | solve us | contact us | "
-            "update us | factor ms | F_z end press (N) | err F_z | err F_x |")
-    sep = "|" + "---|" * 13
+    head = ("| family | blade | h_cut (mm) | nodes | free DOFs | steps/s | steady steps/s | "
+            "solve us | contact us | update us | factor ms | F_z end press (N) | err F_z | "
+            "err F_x |")
+    sep = "|" + "---|" * 14
     out = [head, sep]
     for r in rows:
-        mark = " (default)" if r["default"] else ""
+        mark = " (default)" if r["default"] else " (pressing default)" if r["pressing"] else ""
+        err = (("ref", "ref") if r["finest"] else
+               (f"{100 * r['err_z']:.1f}%", f"{100 * r['err_x']:.1f}%"))
         out.append(
             f"| {r['family']} | {r['blade']} | {r['h'] * 1e3:.4g}{mark} | {r['nodes']} | {r['dofs']} | "
-            f"{r['sps']:.0f} | {r['solve']:.0f} | {r['contact']:.0f} | {r['update']:.0f} | "
-            f"{r['factor']:.0f} | {r['Fz']:.4f} | {100 * r['err_z']:.1f}% | {100 * r['err_x']:.1f}% |")
+            f"{r['sps']:.0f} | {r['steady']:.0f} | {r['solve']:.0f} | {r['contact']:.0f} | "
+            f"{r['update']:.0f} | {r['factor']:.0f} | {r['Fz']:.4f} | {err[0]} | {err[1]} |")
+    return "\n".join(out)
+
+
+def floor(rows: list[dict]) -> str:
+    """The issue's floor on the pressing default mesh with the punch (the wedge pressed into
+    uncut tissue has no mesh-converged force: see envs.tissue.pressing_config)."""
+    out = []
+    for r in rows:
+        if r["pressing"] and r["blade"].startswith("punch"):
+            if r["finest"]:
+                out.append(f"floor: {r['sps']:.0f} steps/s on the pressing default mesh; its force "
+                           "error needs the finest mesh (run without --quick)")
+                continue
+            err = max(r["err_z"], r["err_x"])
+            ok = r["sps"] >= FLOOR_SPS and err <= FLOOR_ERR
+            out.append(f"floor (pressing default mesh, {r['blade']}, h_cut {r['h'] * 1e3:.4g} mm): "
+                       f"{r['sps']:.0f} steps/s (steady {r['steady']:.0f}) >= {FLOOR_SPS:.0f}, "
+                       f"force error {100 * err:.1f}% <= {100 * FLOOR_ERR:.0f}%: "
+                       f"{'met' if ok else 'NOT met'}")
     return "\n".join(out)
 
 
@@ -149,12 +188,15 @@ def plots(outdir: Path) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the finest mesh of each family")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each mesh N times and keep its fastest run (a loaded machine)")
     ap.add_argument("--plots", type=Path, default=None, help="write figures to this folder")
     args = ap.parse_args(argv)
     print(f"# bench_tissue: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, dt = {DT} s, press 1 s + slide 1 s at 20 mm/s")
-    rows = run(args.quick)
+    rows = run(args.quick, args.repeat)
     print(table(rows))
+    print(floor(rows))
     if args.plots:
         plots(args.plots)
         print(f"figures written to {args.plots}")

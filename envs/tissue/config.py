@@ -12,7 +12,7 @@ import numpy as np
 
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 
-__all__ = ["BladeConfig", "TissueConfig"]
+__all__ = ["BladeConfig", "TissueConfig", "PRESSING_GRADING", "PRESSING_H_CUT", "pressing_config"]
 
 
 def _pos(name: str, v: float, allow_zero: bool = False) -> float:
@@ -190,3 +190,29 @@ class TissueConfig:
     def depth(self) -> float:
         """Total meshed depth, m."""
         return self.tissue_thickness + (self.bone_thickness if self.has_bone else 0.0)
+
+
+# The pressing/sliding mesh (no cutting): tissue rows grown x1.25 with depth from h_cut at the
+# surface and a fine band +-1.2 mm (a 2 mm punch plus 4 elements of 0.05 mm each side).
+PRESSING_GRADING = dict(tissue_growth=1.25, band_halfwidth=1.2e-3)
+# The coarsest such mesh whose punch force is within 2 % of the finest graded mesh (0.025 mm) over
+# the press-slide benchmark (docs/fe_core.md section 8), m.
+PRESSING_H_CUT = 0.05e-3
+
+
+def pressing_config(**overrides) -> TissueConfig:
+    """The default mesh for pressing and sliding without cutting: ``TissueConfig`` with
+    ``h_cut = PRESSING_H_CUT`` (0.05 mm) and the ``PRESSING_GRADING`` (rows graded x1.25 with
+    depth, fine band +-1.2 mm); ``overrides`` are further TissueConfig fields (blade, material,
+    h_cut, ...). The band must cover the contact zone: widen ``band_halfwidth`` for a blade wider
+    than 2 mm or a lateral travel.
+
+    Not the default of ``TissueConfig`` itself: cutting needs uniform rows along the whole cut
+    path (elements eroded row after row at the cut resolution), which is the uniform 0.25 mm
+    default mesh; graded rows coarsen below the surface, where a cut would run. The wedge pressed
+    into uncut tissue has no mesh-converged force on any of these meshes (a near point load whose
+    FE compliance grows logarithmically under refinement, with its contact edge blunted to h_cut),
+    so the 2 % floor is met and stated for the punch (docs/fe_core.md section 8)."""
+    kw = dict(h_cut=PRESSING_H_CUT, **PRESSING_GRADING)
+    kw.update(overrides)
+    return TissueConfig(**kw)

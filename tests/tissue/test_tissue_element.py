@@ -195,3 +195,52 @@ def test_banded_solver_orderings_and_sweeps_match_splu():
     assert one_copy._cu is None and one_copy.bandwidth == fac.lu_ip.bandwidth
     X = fac.lu_ip.solve(B)
     assert np.allclose(one_copy.solve(B), X, rtol=0, atol=1e-12 * np.abs(X).max())
+
+
+def test_many_rhs_band_pass_and_compiled_csr_product_match_the_library_ones():
+    """From _MANY_RHS columns on, SPDSolver.solve runs one compiled pass over the factor for all
+    of them (the compliance columns of a punch's ~45 nodes): same columns as the per-column dtbsv
+    sweeps (bit-identical where dtbsv's axpy uses FMA, as on the development machine; 1e-14 is
+    allowed for other BLAS builds), also for a factor kept once (no upper copy). The compiled
+    CSR product of the history step sums in SciPy's order: the same numbers."""
+    import scipy.sparse as sp
+
+    from envs.tissue import BladeConfig
+    from envs.tissue import solver as slv
+    from envs.tissue.kernels import csr_matvec
+
+    cfg = TissueConfig(h_cut=0.1e-3, tissue_growth=1.25, band_halfwidth=1.2e-3,
+                       blade=BladeConfig(kind="punch", width=2e-3))
+    model = TissueModel(cfg)
+    fac = model._factor(0.01)
+    lu = fac.lu_ip
+    n, k = lu.n, 3 * slv._MANY_RHS
+    rng = np.random.default_rng(5)
+    B = np.zeros((n, k))
+    B[rng.choice(n, k, replace=False), np.arange(k)] = 1.0  # unit loads
+    B[:, -1] = rng.standard_normal(n)  # and one dense column
+    X = lu.solve(B)
+    Bp = B[lu.order]
+    cols = np.column_stack([lu._sweeps(Bp[:, c].copy(), int(np.flatnonzero(Bp[:, c])[0]))
+                            for c in range(k)])[lu._iperm]
+    assert np.allclose(X, cols, rtol=0, atol=1e-14 * np.abs(cols).max())
+    f = model._free_ip
+    K = (model.Kel_ip + fac.sumGg * model.KG_ip).tocsr()[f][:, f]
+    limit = slv._TWO_COPY_BYTES
+    try:
+        slv._TWO_COPY_BYTES = 0
+        one_copy = slv.SPDSolver(K, orders=(lu.order,))
+    finally:
+        slv._TWO_COPY_BYTES = limit
+    assert one_copy._cu is None
+    assert np.allclose(one_copy.solve(B), X, rtol=0, atol=1e-12 * np.abs(X).max())
+    # the band placed straight from the order positions (canonical K) is the factor of the
+    # permuted copy (the path for K with duplicate entries: each entry here split in halves)
+    rows = [np.r_[K.indptr[i]:K.indptr[i + 1]] for i in range(n)]
+    take = np.concatenate([np.r_[r, r] for r in rows])
+    split = sp.csr_matrix((0.5 * K.data[take], K.indices[take], 2 * K.indptr), shape=K.shape)
+    assert not split.has_canonical_format
+    assert np.array_equal(slv.SPDSolver(split, orders=(lu.order,))._c, lu._c)
+    for A in (model.KG_ip, model.KG_ap):
+        x = rng.standard_normal(A.shape[0])
+        assert np.array_equal(csr_matvec(A.indptr, A.indices, A.data, x), A @ x)
