@@ -34,7 +34,8 @@ class ContactConvergenceError(RuntimeError):
         self.state = state
 
 
-def not_converged(max_iter: int, tol: float, u, f, gap, rn: float, it: int) -> ContactConvergenceError:
+def not_converged(max_iter: int, tol: float, u, f, gap, rn: float,
+                  it: int) -> ContactConvergenceError:
     """The error of a contact iteration that did not converge, with its last iterate."""
     return ContactConvergenceError(
         f"contact iteration did not converge in {max_iter} iterations (residual {rn:.3e} m, "

@@ -2,16 +2,20 @@
 Newton iteration, the per-step contact phase around it and the Prony history recursion.
 
 A step of :class:`envs.tissue.model.TissueModel` calls, in order: :func:`history_rhs` (history
-force in the factor's elimination order), :func:`candidate_gaps` (screening),
-:func:`contact_gather` (condensed compliance, free prediction, anchors and warm start of the
-selected nodes), :func:`contact_newton` (+ :func:`contact_post`, through
-:func:`envs.tissue.contact.solve_contact`), :func:`contact_scatter` (forces applied through the
-cached compliance columns, re-screening), :func:`contact_account` (nodal force vectors,
-resultants, anchors, friction and blade work) and :func:`history_update`. Each replaces a
-sequence of small NumPy calls (~1-5 us each on the development machine); the remaining step time
-is the banded triangular solves, the compliance-column product and the K_G product, which are
-memory-bound. Reference semantics: :func:`envs.tissue.blade.signed_distance` and
-:func:`envs.tissue.contact.nodal_forces` (NumPy versions, used by the tests to check these).
+force in the factor's elimination order), :func:`contact_select` (screening) and
+:func:`contact_phase`, the contact phase in one call, which runs :func:`contact_set` (selected
+nodes and their compliance slots), :func:`contact_gather` (condensed compliance, free
+prediction, anchors and warm start of the selected nodes), :func:`contact_solve`
+(:func:`contact_newton` with its fallbacks, :func:`contact_post`), :func:`contact_scatter`
+(forces applied through the cached compliance columns, re-screening) and :func:`contact_account`
+(nodal force vectors, resultants, anchors, friction and blade work); then :func:`history_step`
+per block (du, the K_G product :func:`csr_matvec`, :func:`history_update`). New compliance
+columns come from :func:`band_solve_many` (through :class:`envs.tissue.solver.SPDSolver`). Each
+replaces a sequence of small NumPy calls (~1-5 us each on the development machine, and ~1 us for
+every array that crosses back into Python); the remaining step time is the banded triangular
+solves, the compliance-column product and the K_G product, which are memory-bound. Reference
+semantics: :func:`envs.tissue.blade.signed_distance` and :func:`envs.tissue.contact.nodal_forces`
+(NumPy versions, used by the tests to check these).
 """
 
 from __future__ import annotations
@@ -20,9 +24,9 @@ import numpy as np
 from numba import njit
 
 __all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
-           "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post", "contact_summary", "blade_work",
-           "contact_select", "contact_set", "contact_gather", "contact_scatter", "contact_account",
-           "contact_phase", "band_solve_many"]
+           "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post",
+           "contact_summary", "blade_work", "contact_select", "contact_set", "contact_gather",
+           "contact_scatter", "contact_account", "contact_phase", "band_solve_many"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -848,11 +852,11 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
 
     Returns (status, attempt, sel, S, u_ip, u_ap with the contact forces applied, account
     (the tuple of :func:`contact_account`), Newton iterations, jinv of the solve, W, W_nodes,
-    Wf_f, Wf_prev for the next step, and the last iterate u, f, gap, residual). status 0: done (S may be empty: no contact);
-    1: the columns of some node of S are missing (compute them and call again with the
-    returned sel and attempt); 2: the contact iteration did not converge (the iterate is
-    returned); 3: the set did not settle in 6 attempts. For status != 0 the account is that of
-    no contact."""
+    Wf_f, Wf_prev for the next step, and the last iterate u, f, gap, residual). status 0: done
+    (S may be empty: no contact); 1: the columns of some node of S are missing (compute them and
+    call again with the returned sel and attempt); 2: the contact iteration did not converge
+    (the iterate is returned); 3: the set did not settle in 6 attempts. For status != 0 the
+    account is that of no contact."""
     status = 3
     S = np.zeros(0, dtype=np.int64)
     m0 = np.zeros(0)
