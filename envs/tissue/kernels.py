@@ -2,16 +2,20 @@
 Newton iteration, the per-step contact phase around it and the Prony history recursion.
 
 A step of :class:`envs.tissue.model.TissueModel` calls, in order: :func:`history_rhs` (history
-force in the factor's elimination order), :func:`candidate_gaps` (screening),
-:func:`contact_gather` (condensed compliance, free prediction, anchors and warm start of the
-selected nodes), :func:`contact_newton` (+ :func:`contact_post`, through
-:func:`envs.tissue.contact.solve_contact`), :func:`contact_scatter` (forces applied through the
-cached compliance columns, re-screening), :func:`contact_account` (nodal force vectors,
-resultants, anchors, friction and blade work) and :func:`history_update`. Each replaces a
-sequence of small NumPy calls (~1-5 us each on the development machine); the remaining step time
-is the banded triangular solves, the compliance-column product and the K_G product, which are
-memory-bound. Reference semantics: :func:`envs.tissue.blade.signed_distance` and
-:func:`envs.tissue.contact.nodal_forces` (NumPy versions, used by the tests to check these).
+force in the factor's elimination order), :func:`contact_select` (screening) and
+:func:`contact_phase`, the contact phase in one call, which runs :func:`contact_set` (selected
+nodes and their compliance slots), :func:`contact_gather` (condensed compliance, free
+prediction, anchors and warm start of the selected nodes), :func:`contact_solve`
+(:func:`contact_newton` with its fallbacks, :func:`contact_post`), :func:`contact_scatter`
+(forces applied through the cached compliance columns, re-screening) and :func:`contact_account`
+(nodal force vectors, resultants, anchors, friction and blade work); then :func:`history_step`
+per block (du, the K_G product :func:`csr_matvec`, :func:`history_update`). New compliance
+columns come from :func:`band_solve_many` (through :class:`envs.tissue.solver.SPDSolver`). Each
+replaces a sequence of small NumPy calls (~1-5 us each on the development machine, and ~1 us for
+every array that crosses back into Python); the remaining step time is the banded triangular
+solves, the compliance-column product and the K_G product, which are memory-bound. Reference
+semantics: :func:`envs.tissue.blade.signed_distance` and :func:`envs.tissue.contact.nodal_forces`
+(NumPy versions, used by the tests to check these).
 """
 
 from __future__ import annotations
@@ -19,9 +23,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["edge_normals", "gaps", "contact_newton", "candidate_gaps", "history_rhs", "history_update",
-           "gather_compliance", "contact_post", "contact_summary", "blade_work", "contact_gather",
-           "contact_scatter", "contact_account"]
+__all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
+           "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post",
+           "contact_summary", "blade_work", "contact_select", "contact_set", "contact_gather",
+           "contact_scatter", "contact_account", "contact_phase", "band_solve_many"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -186,6 +191,7 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
 
 @njit(cache=True)
 def _residual(u, u_free, W, f, R):
+    """R = u - u_free - W f in place; returns (max |R|, |R|^2, W f)."""
     m = u.shape[0]
     fr = f.ravel()
     Wf = W @ fr
@@ -198,7 +204,7 @@ def _residual(u, u_free, W, f, R):
             r2 += v * v
             if abs(v) > rn:
                 rn = abs(v)
-    return rn, r2
+    return rn, r2, Wf
 
 
 @njit(cache=True)
@@ -225,7 +231,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     (a fresh inverse) as soon as the residual falls by less than half per iteration, so a
     steady step costs O(m^2) per iteration instead of O(m^3).
 
-    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv).
+    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, W f of the
+    returned iterate).
     """
     m = X.shape[0]
     u = u_start.copy()
@@ -238,12 +245,12 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     slip = np.zeros(m, dtype=np.bool_)
     R = np.zeros((m, 3))
     _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
-    rn, r2 = _residual(u, u_free, W, f, R)
+    rn, r2, Wf = _residual(u, u_free, W, f, R)
     act_prev = gap < 0.0
     n3 = 3 * m
     Jinv = Jinv0
     if rn <= tol and not np.any(act_prev):
-        return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv
+        return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv, Wf
     chord = have_jinv and Jinv0.shape[0] == n3
     J = np.empty((n3, n3))
     ut = np.empty((m, 3))
@@ -268,7 +275,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
                 for a in range(3):
                     ut[i, a] = u[i, a] + step * du[i, a]
             _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
-            rn_t, r2_t = _residual(ut, u_free, W, ft, Rt)
+            rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
             if chord or r2_t <= (1.0 - 1e-4 * step) * r2 or rn_t <= tol or step < 1e-3:
                 break
             step *= 0.5
@@ -286,6 +293,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         R[:, :] = Rt
         rn = rn_t
         r2 = r2_t
+        Wf = Wf_t
         dmax = np.max(np.abs(du)) * step
         act = gap < 0.0
         same = True
@@ -293,9 +301,9 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             if act[i] != act_prev[i]:
                 same = False
         if rn <= tol and dmax <= tol and same:
-            return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv
+            return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
         act_prev = act
-    return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv
+    return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf
 
 
 @njit(cache=True)
@@ -346,6 +354,37 @@ def history_update(du, y, q, Kq, a, Gg, gam, cw, Gi):
 
 
 @njit(cache=True)
+def csr_matvec(indptr, indices, data, x):
+    """y = A x for A in CSR arrays, with the summation order of SciPy's csr_matvec (bit-identical
+    results). The indices are read as unsigned: numba then skips its negative-index wraparound
+    test, which makes this loop 1.7x faster than SciPy's (and 2x faster than the signed one)."""
+    n = indptr.shape[0] - 1
+    y = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            acc += data[k] * x[np.uint64(indices[k])]
+        y[i] = acc
+    return y
+
+
+@njit(cache=True)
+def history_step(indptr, indices, data, u_new, u_old, q, Kq, KGu, a, Gg, gam, cw, Gi):
+    """The history phase of a step for one block: du = u_new - u_old, y = K_G du (K_G in CSR
+    arrays), K_G u += y and :func:`history_update` (q, Kq, KGu updated in place), in one call.
+    Returns (du, viscous dissipation, stored Maxwell-spring energy), J/m."""
+    n = u_new.shape[0]
+    du = np.empty(n)
+    for j in range(n):
+        du[j] = u_new[j] - u_old[j]
+    y = csr_matvec(indptr, indices, data, du)
+    for j in range(n):
+        KGu[j] += y[j]
+    visc, stored = history_update(du, y, q, Kq, a, Gg, gam, cw, Gi)
+    return du, visc, stored
+
+
+@njit(cache=True)
 def gather_compliance(W_ip, W_ap, slots, has_ap):
     """(3m, 3m) node-major (y, z, x) compliance of the nodes in cached ``slots``."""
     m = slots.shape[0]
@@ -393,6 +432,49 @@ def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
         ftm[i] = np.sqrt(ft2)
         pe[i] = 0.5 * kn[i] * gap[i] * gap[i] + (0.5 * ft2 / kt[i] if kt[i] > 0 else 0.0)
     return new, fw, ftm, pe
+
+
+@njit(cache=True)
+def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter,
+                  Jinv0, have_jinv):
+    """:func:`contact_newton` with the fallbacks of :func:`envs.tissue.contact.solve_contact`,
+    then :func:`contact_post`, in one compiled call (the Python wrapper cost ~30 us a step).
+
+    ``warm``: u_start is a warm start (u_free + W f_previous), not u_free itself. If the
+    (warm-started or chord-started) iteration does not converge it is restarted cold from u_free
+    (2 x max_iter): a warm start can cycle, a node at the edge of the contact zone flipping in
+    and out. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1, each from the
+    previous solution (a softer penalty is nearly linear; robust for a deep first contact of a
+    rounded edge between two nodes, where plain Newton cycles between them).
+
+    Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, new anchors,
+    slide, |f_T|, penalty energy, active, friction work, W f); the six after Jinv are only
+    meaningful when converged."""
+    u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
+        X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0, have_jinv)
+    if not ok and (warm or have_jinv):
+        it0 = it
+        u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
+            X, u_free, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, 2 * max_iter,
+            np.zeros((0, 0)), False)
+        it += it0
+    if not ok:
+        u_c = u_free
+        total = it
+        for scale in (1e-4, 1e-3, 1e-2, 1e-1, 1.0):
+            u_c, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
+                X, u_free, u_c, W, bp, V, NR, r, anc, scale * kn, scale * kt, mu, tol,
+                2 * max_iter, np.zeros((0, 0)), False)
+            total += it
+            if not ok:
+                break
+        u = u_c
+        it = total
+    new_anchor, slide, ftm, pen = contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu)
+    active = gap < 0.0
+    fw = mu * pn * slide
+    return (u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, new_anchor, slide, ftm, pen, active,
+            fw, Wf)
 
 
 @njit(cache=True)
@@ -507,8 +589,50 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
 
 
 @njit(cache=True)
+def _same_nodes(a, b):
+    """Whether the node lists a and b are equal (np.array_equal costs ~15 us from Python)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def contact_select(X, u_ip, cand, by, bz, V, NR, r, margin):
+    """(k,) bool: the candidates ``cand`` (k,) whose deformed position (reference X (N, 2) plus
+    the in-plane displacement vector u_ip) lies closer than ``margin`` (m) to the blade at
+    (by, bz), or inside it: the nodes the contact solve starts with."""
+    return candidate_gaps(X, u_ip, cand, by, bz, V, NR, r) < margin
+
+
+@njit(cache=True)
+def contact_set(cand, sel, slot):
+    """The selected candidates S = cand[sel] (m,), their slots in the cached compliance (slot:
+    (N,) node -> slot, -1 when its columns are not computed yet) and whether any is missing."""
+    m = 0
+    for i in range(cand.shape[0]):
+        if sel[i]:
+            m += 1
+    S = np.empty(m, dtype=np.int64)
+    slots = np.empty(m, dtype=np.int64)
+    missing = False
+    j = 0
+    for i in range(cand.shape[0]):
+        if sel[i]:
+            S[j] = cand[i]
+            slots[j] = slot[cand[i]]
+            if slots[j] < 0:
+                missing = True
+            j += 1
+    return S, slots, missing
+
+
+@njit(cache=True)
 def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
-                   fc_ip_old, fc_ap_old, has_ap):
+                   fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes, Wf_f,
+                   Wf_prev):
     """Inputs of the condensed contact solve for the selected candidate nodes ``S`` (m,).
 
     slots : (m,) their slots in the cached compliance W_ip (2s, 2s) / W_ap (s, s). X : (N, 2)
@@ -516,17 +640,32 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
     (y, z, x) and fc_ip_old / fc_ap_old : displacements, blade and contact forces (N/m) of the
     previous step. anchor : (N, 3) stick anchors relative to the blade, NaN for a node not in
     contact (its anchor is then its previous position relative to the previous blade).
+    kn, kt : (N,) nodal penalty stiffnesses. W_prev : the condensed compliance last gathered
+    from this factor, for the nodes W_nodes: reused as is when S is the same set (steady
+    pressing and sliding), since the cached columns of a node never change. jinv_nodes : the
+    nodes of the previous step's inverse iteration matrix. Wf_prev = W_prev Wf_f (3m,), the last
+    product of the previous contact iteration: the warm start reuses it when the previous forces
+    are Wf_f (the same product, so the same numbers).
     Returns (W (3m, 3m), Xs (m, 2), u_free (m, 3), anchors (m, 3), u_start (m, 3) =
-    u_free + W f_previous, warm: any previous force on these nodes), node-major (y, z, x)."""
+    u_free + W f_previous, warm: any previous force on these nodes, kn (m,), kt (m,), whether
+    S is jinv_nodes (its chord start applies)), node-major (y, z, x)."""
     m = S.shape[0]
-    W = gather_compliance(W_ip, W_ap, slots, has_ap)
+    same_W = _same_nodes(S, W_nodes)
+    if same_W:
+        W = W_prev
+    else:
+        W = gather_compliance(W_ip, W_ap, slots, has_ap)
     Xs = np.empty((m, 2))
     Uf = np.zeros((m, 3))
     anc = np.empty((m, 3))
+    kS = np.empty(m)
+    tS = np.empty(m)
     fp = np.zeros(3 * m)
     warm = False
     for i in range(m):
         k = S[i]
+        kS[i] = kn[k]
+        tS[i] = kt[k]
         Xs[i, 0] = X[k, 0]
         Xs[i, 1] = X[k, 1]
         Uf[i, 0] = u_ip[2 * k]
@@ -549,11 +688,17 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
                 warm = True
     u0 = Uf.copy()
     if warm:
-        Wf = W @ fp
+        reuse = same_W and Wf_f.shape[0] == 3 * m
+        if reuse:
+            for a in range(3 * m):
+                if fp[a] != Wf_f[a]:
+                    reuse = False
+                    break
+        Wf = Wf_prev if reuse else W @ fp
         for i in range(m):
             for a in range(3):
                 u0[i, a] += Wf[3 * i + a]
-    return W, Xs, Uf, anc, u0, warm
+    return W, Xs, Uf, anc, u0, warm, kS, tS, _same_nodes(S, jinv_nodes)
 
 
 @njit(cache=True)
@@ -693,6 +838,126 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
 
 
 @njit(cache=True)
+def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap,
+                  cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old,
+                  fc_ap_old, ft_prev, kn, kt, bone_node, trib, V, NR, r, mu, tol, max_iter,
+                  has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f, Wf_prev, pin_slots, pin_Sinv):
+    """The contact phase of a step in one compiled call: for the selected candidates (``sel``
+    (k,) over ``cand``, from :func:`contact_select`) :func:`contact_set`, :func:`contact_gather`,
+    :func:`contact_solve` and :func:`contact_scatter`, enlarging the set while other candidates
+    penetrate (at most 6 attempts, ``attempt`` of them done), then :func:`contact_account`.
+    Between these only the arrays the step keeps cross into Python (each returned array costs
+    ~1 us there).
+
+    slot (N,) node -> slot of its cached compliance columns (-1: not computed). W_nodes / W_prev
+    and jinv_nodes / jinv: the gathered compliance and the inverse iteration matrix of the
+    previous solve (reused for the same set); Wf_prev = W_prev Wf_f, the last product of that
+    solve (see :func:`contact_gather`). pin_slots (k,) / pin_Sinv (k, k): the cached slots of
+    nodes held at u_y = 0 by releasable pins (a cut model's uncut plane, envs.tissue.pins) and
+    the inverse of their system S = W_yy; with pins, the set is solved with the compliance of
+    the pinned body, W - D^T S^-1 D (D: the pins' y rows of the compliance at the set), and the
+    pin forces the contact forces cause are applied with them (u_ip / u_ap must already hold
+    the pins of the contact-free prediction). The other arguments are those of the kernels.
+
+    Returns (status, attempt, sel, S, u_ip, u_ap with the contact forces applied, account
+    (the tuple of :func:`contact_account`), Newton iterations, jinv of the solve, W, W_nodes,
+    Wf_f, Wf_prev for the next step, the last iterate u, f, gap, residual, and the pin forces
+    (k,) the contact forces caused, N/m). status 0: done
+    (S may be empty: no contact); 1: the columns of some node of S are missing (compute them and
+    call again with the returned sel and attempt); 2: the contact iteration did not converge
+    (the iterate is returned); 3: the set did not settle in 6 attempts. For status != 0 the
+    account is that of no contact."""
+    status = 3
+    S = np.zeros(0, dtype=np.int64)
+    m0 = np.zeros(0)
+    u = np.zeros((0, 3))
+    f = np.zeros((0, 3))
+    gap = m0
+    act = np.zeros(0, dtype=np.bool_)
+    pen = m0
+    ftm = m0
+    slide = m0
+    anc_new = np.zeros((0, 3))
+    jinv_out = np.zeros((0, 0))
+    rn = 0.0
+    it = 0
+    u_ip_c = u_ip
+    u_ap_c = u_ap
+    k_pin = pin_slots.shape[0]
+    lam = np.zeros(k_pin)
+    while attempt < 6:
+        S, slots, missing = contact_set(cand, sel, slot)
+        if S.shape[0] == 0:
+            status = 0
+            break
+        if missing:
+            status = 1
+            break
+        W, Xs, Uf, anc, u0, warm, kS, tS, same = contact_gather(
+            S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
+            fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes, Wf_f, Wf_prev)
+        W_nodes = S
+        W_prev = W
+        m = S.shape[0]
+        SiD = np.zeros((k_pin, 3 * m))
+        if k_pin:
+            D = np.zeros((k_pin, 3 * m))
+            for p in range(k_pin):
+                for i in range(m):
+                    for a in range(2):
+                        D[p, 3 * i + a] = W_ip[2 * pin_slots[p], 2 * slots[i] + a]
+            SiD = pin_Sinv @ D
+            W = W - D.T @ SiD
+            if warm:  # the warm start with the pinned body's compliance
+                fp = np.zeros(3 * m)
+                for i in range(m):
+                    fp[3 * i] = fc_ip_old[2 * S[i]]
+                    fp[3 * i + 1] = fc_ip_old[2 * S[i] + 1]
+                    if has_ap:
+                        fp[3 * i + 2] = fc_ap_old[S[i]]
+                u0 = Uf + (W @ fp).reshape(m, 3)
+        have = same and jinv.shape[0] == 3 * m
+        (u, f, gap, nrm, sT, pn, slip, it, rn, ok, jinv_out, anc_new, slide, ftm, pen, act,
+         fw, Wf) = contact_solve(Xs, Uf, u0, warm, W, blade_new, V, NR, r, anc, kS, tS, mu, tol,
+                                 max_iter, jinv if have else np.zeros((0, 0)), have)
+        Wf_f = f.ravel().copy()
+        Wf_prev = Wf
+        if not ok:
+            status = 2
+            break
+        if k_pin:
+            lam = -(SiD @ f.ravel())
+            f_all = np.zeros((m + k_pin, 3))
+            f_all[:m] = f
+            f_all[m:, 0] = lam
+            s_all = np.concatenate((slots, pin_slots))
+        else:
+            f_all = f
+            s_all = slots
+        u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
+            u_ip, u_ap, f_all, s_all, cols_ip, cols_ap, free_ip, free_ap, has_ap, cand, sel, X,
+            blade_new[0], blade_new[1], V, NR, r)
+        if any_bad:  # other candidates now penetrate: enlarge the set and redo
+            sel = sel | bad
+            attempt += 1
+            continue
+        status = 0
+        break
+    if status == 0:
+        acc = contact_account(S, act, f, pen, ftm, slide, anc_new, X, u_ip_old, u_ip_c, u_ip,
+                              u_ap_old, u_ap_c, blade_old, blade_new, anchor, fc_ip_old, fc_ap_old,
+                              ft_prev, bone_node, trib, V, NR, r, has_ap)
+    else:
+        e = np.zeros(0, dtype=np.int64)
+        acc = contact_account(e, np.zeros(0, dtype=np.bool_), np.zeros((0, 3)), m0, m0, m0,
+                              np.zeros((0, 3)), X, u_ip_old, u_ip, u_ip, u_ap_old, u_ap, blade_old,
+                              blade_new, anchor, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
+                              V, NR, r, has_ap)
+    return (status, attempt, sel, S, u_ip_c, u_ap_c, acc, it, jinv_out, W_prev, W_nodes, Wf_f,
+            Wf_prev, u, f, gap, rn, lam)
+
+
+@njit(cache=True)
 def history_rhs(aKq, KGu, sumGg, dofs):
     """(k,) right-hand side -r_hist[dofs] of the contact-free prediction, with the history force
     r_hist = sum_i a_i K_G q_i - (sum_i G_i gamma_i) K_G u (N/m); aKq = a @ Kq (n,) (the sum
@@ -704,3 +969,36 @@ def history_rhs(aKq, KGu, sumGg, dofs):
         d = dofs[j]
         out[j] = -(aKq[d] - sumGg * KGu[d])
     return out
+
+
+@njit(cache=True, fastmath={"contract"})
+def band_solve_many(c, B):
+    """X (n, k) with L L^T X = B for B (n, k) (row-major, in the factor's elimination order) and
+    L in LAPACK lower band storage c (w + 1, n), c[d, j] = L[j + d, j].
+
+    The column-oriented (axpy) sweeps of dtbsv, done for all k right-hand sides at once: each
+    update is a contiguous row of k values, so one pass over the factor serves them all (3-4x
+    faster than 90 dtbsv pairs: the compliance columns of the ~45 nodes a punch touches at once).
+    Only FMA contraction is allowed (no reassociation): x - l y is then rounded once, as in
+    OpenBLAS's daxpy, so the columns are bit-identical to those of per-column dtbsv sweeps."""
+    w1, n = c.shape
+    w = w1 - 1
+    k = B.shape[1]
+    X = B.copy()
+    for j in range(n):  # forward: L y = b
+        d0 = c[0, j]
+        for q in range(k):
+            X[j, q] /= d0
+        for d in range(1, min(w, n - 1 - j) + 1):
+            lv = c[d, j]
+            for q in range(k):
+                X[j + d, q] -= lv * X[j, q]
+    for j in range(n - 1, -1, -1):  # backward: L^T x = y, L[j, j - d] = c[d, j - d]
+        d0 = c[0, j]
+        for q in range(k):
+            X[j, q] /= d0
+        for d in range(1, min(w, j) + 1):
+            lv = c[d, j - d]
+            for q in range(k):
+                X[j - d, q] -= lv * X[j, q]
+    return X

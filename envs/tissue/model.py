@@ -35,11 +35,11 @@ from analytics.stress import tresca as _tresca
 from envs.tissue.assembly import assemble, dofmap_ap, dofmap_ip
 from envs.tissue.blade import blade_core
 from envs.tissue.config import TissueConfig
-from envs.tissue.contact import ContactConvergenceError, ContactJumpError, solve_contact
+from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
-from envs.tissue.kernels import (candidate_gaps, contact_account, contact_gather, contact_scatter,
-                                 edge_normals, gather_compliance, history_rhs, history_update)
+from envs.tissue.kernels import (contact_phase, contact_scatter, contact_select, edge_normals,
+                                 gather_compliance, history_rhs, history_step)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               half_mesh, node_tributary_length, structured_mesh)
@@ -204,11 +204,16 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
-        self.pins = None  # (pin version, B, Cholesky factor of the pin system S)
+        self.pins = None  # (pin version, B, Cholesky factor of the pin system S, S^-1)
+        self.pins_seen = -1  # pin version the cached products below were made with
+        self.W_S = np.zeros((0, 0))  # condensed compliance last gathered, of the nodes W_nodes
+        self.W_nodes = np.zeros(0, dtype=np.int64)
+        self.Wf_f = np.zeros(0)  # forces of the last contact solve with W_S, and W_S Wf_f
+        self.Wf = np.zeros(0)
 
 
 def node_vectors(S: NDArray[np.int64], u_ip: NDArray[np.float64], u_ap: NDArray[np.float64],
-           has_ap: bool) -> NDArray[np.float64]:
+                 has_ap: bool) -> NDArray[np.float64]:
     """(m, 3) components (y, z, x) of the nodal vectors u_ip / u_ap at the nodes S (node-major,
     as in the contact solve)."""
     out = np.zeros((S.size, 3))
@@ -291,6 +296,7 @@ class TissueModel:
                                               b.width, b.corner_radius)
             self._nr = edge_normals(self._verts)
         self._active = np.ones(self.mesh.n_elements, dtype=bool)
+        self._no_jinv = np.zeros((0, 0))
         self._no_nodes = np.zeros(0, dtype=np.int64)
         self._rebuild()
         self.reset()
@@ -848,8 +854,10 @@ class TissueModel:
         if fac.pins is None or fac.pins[0] != self._pin_version:
             B = plane_pins(P.size)
             Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, has_ap)
-            fac.pins = (self._pin_version, B, constraint_factor(constraint_blocks(Wb, 0, B)[1]))
-        _, B, factor = fac.pins
+            factor = constraint_factor(constraint_blocks(Wb, 0, B)[1])
+            fac.pins = (self._pin_version, B, factor,
+                        constraint_multipliers(factor, -np.eye(P.size)))  # S^-1
+        _, B, factor, _ = fac.pins
         u = node_vectors(nodes, u_ip, u_ap, has_ap)
         forces = (B.T @ constraint_multipliers(factor, B @ u.ravel())).reshape(-1, 3)
         u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
@@ -860,79 +868,69 @@ class TissueModel:
 
         Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new, with the
         pins already applied), solves the selected set S and enlarges it while other candidates
-        penetrate. With pins (from :meth:`_pin_prediction`) the compliance of S is that of the
-        tied body, W - D^T S_t^-1 D, and the tie forces the contact forces cause are applied with
-        them. Returns (S (m,), ContactSolution or None when S is empty, u_ip, u_ap with the
-        contact forces applied, tie forces (|P|, 3) or None)."""
+        penetrate, and books the result (:func:`envs.tissue.kernels.contact_phase`; compliance
+        columns missing for S are computed here). With pins (from :meth:`_pin_prediction`) the
+        set is solved with the compliance of the pinned body and the pin forces the contact
+        forces cause are applied with them. Returns (the tuple of
+        :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap with the
+        contact forces applied, pin forces (|P|, 3) or None)."""
         cfg = self.config
         ip, ap = self._ip, self._ap
         has_ap = bool(self.n_ap)
-        lam_free = None if pins is None else pins[4]
         c = self._cand
-        gap0 = candidate_gaps(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
-                              self._verts, self._nr, self._r)
         margin = 2.0 * cfg.h_cut + math.hypot(blade_new[0] - self._blade[0],
                                               blade_new[1] - self._blade[1])
-        sel = gap0 < margin
-        S = c[sel]
+        sel = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
+                             self._verts, self._nr, self._r, margin)
         tol = cfg.contact_tol * cfg.h_cut
-        for _attempt in range(6):
-            if S.size == 0:
-                return S, None, u_ip_new, u_ap_new, lam_free
-            slots = self._ensure_cols(fac, S)
-            W, Xs, Uf, anc, u0, warm = contact_gather(
-                S, slots, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u, fac.W_ip, fac.W_ap,
-                self._anchor, self._blade, ip.f_c, ap.f_c, has_ap)
-            if pins is not None:
-                P, tslots, B, factor, _ = pins
-                Wb = gather_compliance(fac.W_ip, fac.W_ap, np.concatenate([slots, tslots]), has_ap)
-                D = constraint_blocks(Wb, S.size, B)[0]
-                SiD = -constraint_multipliers(factor, D)  # S_t^-1 D
-                W = W - D.T @ SiD
-                if warm:
-                    fp = node_vectors(S, ip.f_c, ap.f_c, has_ap)
-                    u0 = Uf + (W @ fp.ravel()).reshape(S.size, 3)
-            try:
-                sol = solve_contact(Xs, Uf, W, blade_new, self._verts, self._r, anc,
-                                    self._kn[S], self._kt[S], cfg.blade.mu, tol,
-                                    int(cfg.contact_max_iter), u_start=u0 if warm else None,
-                                    normals=self._nr,
-                                    jinv=self._jinv if np.array_equal(S, self._jinv_nodes) else None)
-            except ContactConvergenceError as err:
-                err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
-                raise
+        max_iter = int(cfg.contact_max_iter)
+        jinv = self._jinv if self._jinv is not None else self._no_jinv
+        if pins is None:
+            pin_slots, pin_Sinv = self._no_nodes, self._no_jinv
+        else:
+            pin_slots, pin_Sinv = pins[1], fac.pins[3]
+        if fac.pins_seen != self._pin_version:  # the cached W f products assumed other pins
+            fac.W_nodes, fac.Wf_f, fac.pins_seen = self._no_nodes, np.zeros(0), self._pin_version
+        attempt, status = 0, 1
+        while status == 1:
+            (status, attempt, sel, S, u_ip_c, u_ap_c, account, iters, jinv_new, fac.W_S,
+             fac.W_nodes, fac.Wf_f, fac.Wf, u, f, gap, rn, lam_c) = contact_phase(
+                sel, attempt, c, fac.slot, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u,
+                fac.W_ip, fac.W_ap, fac.cols_ip, fac.cols_ap, self._free_ip, self._free_ap,
+                self._anchor, self._blade, blade_new, ip.f_c, ap.f_c, self._ft_prev, self._kn,
+                self._kt, self._bone_node, self._trib, self._verts, self._nr, self._r,
+                cfg.blade.mu, tol, max_iter, has_ap, fac.W_nodes, fac.W_S,
+                self._jinv_nodes, jinv, fac.Wf_f, fac.Wf, pin_slots, pin_Sinv)
+            if status == 1:  # compliance columns missing for some node of S
+                self._ensure_cols(fac, S)
+        if status == 2:
+            err = not_converged(max_iter, tol, u, f, gap, rn, iters)
+            err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
+            raise err
+        if status == 3:
+            raise ContactConvergenceError("contact set did not settle", {"nodes": c[sel]})
+        if self.fracture is not None and self._jump_guard and S.size:
             # in a cut, a face node that stays in contact through a quasi-static step moves by
             # about the blade's travel; one that moved much further jumped to another solution
             # branch (around the sharp edge's apex to the other flank): reject the solution, so
             # that the step is retried in substeps
-            kept = sol.active & ~np.isnan(self._anchor[S, 0])
-            guard = self.fracture is not None and self._jump_guard and kept.any()
-            jump = (float(np.max(np.abs(sol.u[kept] - node_vectors(S[kept], ip.u, ap.u, has_ap))))
-                    if guard else 0.0)
+            kept = (gap < 0.0) & ~np.isnan(self._anchor[S, 0])
+            jump = (float(np.max(np.abs(u[kept] - node_vectors(S[kept], ip.u, ap.u, has_ap))))
+                    if kept.any() else 0.0)
             travel = math.hypot(blade_new[0] - self._blade[0], blade_new[1] - self._blade[1])
             limit = travel + abs(blade_new[2] - self._blade[2]) + 3.0 * cfg.h_cut
             if jump > limit:
                 raise ContactJumpError(
                     f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
-                    {"u": sol.u, "f": sol.f, "time": self._time + dt, "pose": blade_new.copy(),
-                     "nodes": S.copy(), "iterations": sol.iterations})
-            f_all, s_all, lam = sol.f, slots, lam_free
-            if pins is not None:
-                f_pin = (B.T @ -(SiD @ sol.f.ravel())).reshape(-1, 3)
-                f_all = np.vstack([sol.f, f_pin])
-                s_all = np.concatenate([slots, tslots])
-                lam = lam_free + f_pin
-            u_ip_c, u_ap_c, bad, any_bad = contact_scatter(
-                u_ip_new, u_ap_new, f_all, s_all, fac.cols_ip, fac.cols_ap, self._free_ip,
-                self._free_ap, has_ap, c, sel, self.mesh.nodes, blade_new[0], blade_new[1],
-                self._verts, self._nr, self._r)
-            if any_bad:  # other candidates now penetrate: enlarge the set and redo
-                sel |= bad
-                S = c[sel]
-                continue
-            self._jinv, self._jinv_nodes = sol.jinv, S
-            return S, sol, u_ip_c, u_ap_c, lam
-        raise ContactConvergenceError("contact set did not settle", {"nodes": S})
+                    {"u": u, "f": f, "time": self._time + dt, "pose": blade_new.copy(),
+                     "nodes": S.copy(), "iterations": iters})
+        if S.size:
+            self._jinv, self._jinv_nodes = jinv_new, S
+        lam = None
+        if pins is not None:
+            lam = pins[4].copy()
+            lam[:, 0] += lam_c
+        return account, iters, u_ip_c, u_ap_c, lam
 
     def _advance(self, dt, pose, velocity, prescribed) -> StepResult:
         cfg = self.config
@@ -1002,28 +1000,10 @@ class TissueModel:
         tm["solve"] += t2 - t1
         # ---- contact
         pen_energy, fric_work, w_blade, iters = 0.0, 0.0, 0.0, 0
-        has_ap = bool(self.n_ap)
         if cfg.blade is not None:
-            S = self._no_nodes
-            sol = None
-            u_ip_free = u_ip_new
-            if self._cand.size:
-                S, sol, u_ip_new, u_ap_new, lam = self._contact(fac, blade_new, u_ip_new,
-                                                                u_ap_new, dt, pins)
-            if sol is None:
-                act = np.zeros(0, dtype=bool)
-                pen = ft_c = slide = np.zeros(0)
-                f_c, anc_c = np.zeros((0, 3)), np.zeros((0, 3))
-            else:
-                act, f_c, pen, ft_c, slide, anc_c = (sol.active, sol.f, sol.penalty_energy, sol.ft,
-                                                     sol.slide, sol.anchors)
-                iters = sol.iterations
-            (f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
-             bone_contact, pen_energy, fric_work, w_blade) = contact_account(
-                S, act, f_c, pen, ft_c, slide, anc_c, self.mesh.nodes, ip.u, u_ip_new, u_ip_free,
-                ap.u, u_ap_new, self._blade, blade_new, self._anchor, ip.f_c, ap.f_c,
-                self._ft_prev, self._bone_node, self._trib, self._verts, self._nr, self._r,
-                has_ap)
+            ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
+              bone_contact, pen_energy, fric_work, w_blade), iters, u_ip_new,
+             u_ap_new, lam) = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt, pins)
         else:
             f_ip = np.zeros(self.n_ip)
             f_ap = np.zeros(self.n_ap)
@@ -1057,13 +1037,13 @@ class TissueModel:
             if blk is ap and self._ap_quiet and not self._any_prescribed and not u_new.any():
                 continue  # still no antiplane motion: nothing to update
             KG = self.KG_ip if blk is ip else self.KG_ap
-            du = u_new - blk.u
-            if p.n_modes:
-                y = KG @ du
-                v_, s_ = history_update(du, y, blk.q, blk.Kq, a, Gg, gam, cw, p.G_i)
+            if p.n_modes:  # du, K_G du and the history recursion in one compiled pass
+                du, v_, s_ = history_step(KG.indptr, KG.indices, KG.data, u_new, blk.u, blk.q,
+                                          blk.Kq, blk.KGu, a, Gg, gam, cw, p.G_i)
                 visc += v_
                 parts.append(s_)
-                blk.KGu += y
+            else:
+                du = u_new - blk.u
             Kel = self.Kel_ip if blk is ip else self.Kel_ap
             if self._any_prescribed and cons.size:
                 Ku = Kel @ u_new

@@ -21,10 +21,15 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import blas, lapack
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from envs.tissue.kernels import band_solve_many
+
 __all__ = ["SPDSolver", "sweep_order"]
 
 
 _TWO_COPY_BYTES = 5 << 19  # largest factor (bytes) kept twice, in lower and in upper storage
+# from this many right-hand sides at once, one compiled pass over the factor for all of them
+# (kernels.band_solve_many) beats a dtbsv pair per column (2.4x at 90 columns, even at 8)
+_MANY_RHS = 8
 
 
 def _bandwidth(K: sp.coo_matrix) -> int:
@@ -86,10 +91,18 @@ class SPDSolver:
             if bw_c < bw:
                 perm, pos, bw = cand, pos_c, bw_c
         if bw <= max(64, n // 6):
-            Kp = coo if perm is None else K[perm][:, perm].tocoo()
             ab = np.zeros((bw + 1, n))
-            low = Kp.row >= Kp.col
-            np.add.at(ab, ((Kp.row - Kp.col)[low], Kp.col[low]), Kp.data[low])
+            if K.has_canonical_format:
+                # one entry per (row, col): place the lower triangle in band storage straight
+                # from the positions in the order (no permuted copy of K, no add.at; ~2 ms of a
+                # 5 ms factorization at 2888 DOFs), the same matrix as below
+                pr, pc = pos[coo.row], pos[coo.col]
+                low = pr >= pc
+                ab[(pr - pc)[low], pc[low]] = coo.data[low]
+            else:
+                Kp = coo if perm is None else K[perm][:, perm].tocoo()
+                low = Kp.row >= Kp.col
+                np.add.at(ab, ((Kp.row - Kp.col)[low], Kp.col[low]), Kp.data[low])
             c, info = lapack.dpbtrf(ab, lower=1)
             if info != 0:
                 raise ValueError("stiffness matrix is not positive definite: the supports leave "
@@ -121,12 +134,16 @@ class SPDSolver:
         if self._cu is None:
             return lapack.dpbtrs(self._c, b, lower=1)[0]
         bw = self.bandwidth
-        x = np.zeros(self.n)
-        x[start:] = blas.dtbsv(bw, self._c[:, start:], b[start:], lower=1)
+        if start == 0:  # (the per-step solves: no zero head to skip, no copy into one)
+            x = blas.dtbsv(bw, self._c, b, lower=1)
+        else:
+            x = np.zeros(self.n)
+            x[start:] = blas.dtbsv(bw, self._c[:, start:], b[start:], lower=1)
         return blas.dtbsv(bw, self._cu, x, lower=0, overwrite_x=1)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """x with K x = b, b (n,) or (n, k) (a column's forward sweep starts at its first
+        """x with K x = b, b (n,) or (n, k) (from ``_MANY_RHS`` columns on, one compiled pass for
+        all of them; below, a dtbsv pair per column whose forward sweep starts at its first
         nonzero: compliance columns of unit loads skip the part of the order before the load)."""
         if self.kind == "empty":
             return np.zeros_like(b)
@@ -135,6 +152,8 @@ class SPDSolver:
         bp = b if self._perm is None else b[self._perm]
         if bp.ndim == 1:
             x = self._sweeps(bp)
+        elif bp.shape[1] >= _MANY_RHS:
+            x = band_solve_many(self._c, np.ascontiguousarray(bp, dtype=float))
         elif self._cu is None:
             x = lapack.dpbtrs(self._c, bp, lower=1)[0]
         else:
