@@ -33,6 +33,8 @@ test-all: setup
 bench: setup
 	$(PY) benchmarks/bench_halfspace.py
 	$(PY) benchmarks/bench_tissue.py
+	$(PY) benchmarks/bench_cutting.py
+	$(PY) benchmarks/bench_env.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

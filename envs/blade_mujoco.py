@@ -44,6 +44,7 @@ force bound and a speed bound. Once unhealthy, :attr:`CoupledBladeTissue.healthy
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from importlib import resources
@@ -105,6 +106,35 @@ def _pos_float(name: str, v, allow_none: bool = False):
     if not (np.isfinite(x) and x > 0.0):
         raise ValueError(f"{name} must lie in (0, inf), got {v!r}")
     return x
+
+
+@functools.lru_cache(maxsize=16)
+def _lower_profile(kind: str, angle_deg: float, edge_radius: float, thickness: float,
+                   width: float, corner_radius: float, n: int = 2001
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Lower surface of a blade (the geometry fields of a BladeConfig) in its local frame:
+    (ys (n,), z_low (n,)), m, z_low(dy) = the deepest blade point at lateral offset dy (0 at the
+    edge), by bisection on the exact signed distance of envs.tissue.blade (grid step
+    ~ lateral_size / n). Memoized (read-only arrays): it depends on the blade geometry only, and
+    the 50 bisection sweeps cost more than building the rest of a coupled model."""
+    verts, r = blade_core(kind, angle_deg, edge_radius, thickness, width, corner_radius)
+    half = 0.5 * (thickness if kind == "wedge" else width) * (1.0 - 1e-9)
+    ys = np.linspace(-half, half, n)
+    if kind == "wedge":
+        reach = half / np.tan(np.deg2rad(0.5 * angle_deg)) + edge_radius + 1e-6
+    else:
+        reach = corner_radius + 1e-6
+    lo = np.full(n, -reach)  # inside the blade
+    hi = np.full(n, 1e-6)    # below the edge: outside
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        sd, _nrm = signed_distance(np.column_stack([ys, mid]), verts, r)
+        inside = sd <= 0.0
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    ys.setflags(write=False)
+    lo.setflags(write=False)
+    return ys, lo
 
 
 # ============================================================================== scene
@@ -520,7 +550,9 @@ class CoupledBladeTissue:
         self._geo_active: NDArray[np.bool_] | None = None
         self.substeps = []
         if not hasattr(self, "_profile"):
-            self._profile = self._lower_profile()
+            b = self.config.blade
+            self._profile = _lower_profile(b.kind, b.angle_deg, b.edge_radius, b.thickness,
+                                           b.width, b.corner_radius)
         self._geo_zc = float("inf")
         self._z_c = self._geo_contact_depth()
         self._last_fe: StepResult | None = None
@@ -564,28 +596,6 @@ class CoupledBladeTissue:
         X = X[sel]
         # edge depth at which each node meets the blade's lower surface
         return float(np.min(X[:, 1] - np.interp(X[:, 0] - y0, ys, zlow)))
-
-    def _lower_profile(self, n: int = 2001) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Lower surface of the blade in its local frame: (ys (n,), z_low (n,)), m, z_low(dy) =
-        the deepest blade point at lateral offset dy (0 at the edge), by bisection on the exact
-        signed distance of envs.tissue.blade (computed once; grid step ~ lateral_size / n)."""
-        b = self.config.blade
-        half = 0.5 * b.lateral_size * (1.0 - 1e-9)
-        ys = np.linspace(-half, half, n)
-        if b.kind == "wedge":
-            reach = half / np.tan(np.deg2rad(0.5 * b.angle_deg)) + b.edge_radius + 1e-6
-        else:
-            reach = b.corner_radius + 1e-6
-        lo = np.full(n, -reach)  # inside the blade
-        hi = np.full(n, 1e-6)    # below the edge: outside
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            sd, _nrm = signed_distance(np.column_stack([ys, mid]), self.scene._blade_verts,
-                                       self.scene._blade_r)
-            inside = sd <= 0.0
-            lo = np.where(inside, mid, lo)
-            hi = np.where(inside, hi, mid)
-        return ys, lo
 
     # ------------------------------------------------------------------ stepping
     def step(self, v_z: float, v_x: float = 0.0) -> CouplingStep:
@@ -767,17 +777,18 @@ class CoupledBladeTissue:
         ContactConvergenceError if all fail."""
         fe = self.fe
         cfg = self.config
-        y = self.scene.y_pose
         z0 = float(fe.blade_pose[1])
         # The FE model splits a step whose travel exceeds substep_travel * h_cut into n equal
         # sub-steps, each with dt = T / n: a new sparse factorization per distinct n (its cache
         # holds 4). Pre-split here into a power of two of sub-steps instead, so that dt only
         # takes the values T, T/2, T/4, T/8, ... (4 cached factors cover 1 mm of travel per
-        # period at the default mesh) and the FE's own split never triggers.
+        # period at the default mesh) and the FE's own split never triggers. The travel is
+        # measured as the FE measures it (TissueModel.step): the in-plane (depth) travel, or an
+        # eighth of the slicing travel if larger (slicing does not move the contact geometry).
         lim = float(getattr(cfg, "substep_travel", 0.0)) * cfg.h_cut
         n0 = 1
         if lim > 0.0:
-            travel = abs(z - z0) + abs(vel[0]) * T
+            travel = max(abs(z - z0), abs(vel[0]) * T / 8.0)
             need = min(int(getattr(cfg, "max_substeps", 1)), max(1, math.ceil(travel / lim)))
             n0 = 1 << (need - 1).bit_length()
         # a failed FE step leaves the model untouched, but earlier sub-steps of a split one

@@ -1,0 +1,194 @@
+"""Benchmark of the BladeCut-v0 environment: env steps per second, reset time, where the step
+time goes, and Gymnasium's HalfCheetah-v5 measured in the same run as the reference.
+
+Rows (single process, one core: OMP/OPENBLAS threads = 1, set below; every env made with
+``gymnasium.make``, i.e. with its wrappers):
+
+* ``random``: uniform random actions (``action_space.sample()``, seeded), resetting at every
+  episode end, parameters randomized at every reset (as in training);
+* ``oracle``: the OraclePolicy baseline (press through the tissue to 0.1 mm above the bone,
+  withdraw): the cost of steps that actually cut;
+* HalfCheetah-v5 with random actions.
+
+Steps per second count the time inside ``step()`` only; resets are timed apart: "cold" builds a
+new coupled model (a new tissue configuration: the usual case with randomization), "warm" takes
+it from the model cache (parameters fixed by ``reset(options=...)``). The step time is split into
+the FE model (``TissueModel.step``, probes included), the rest of the coupling (MuJoCo substeps,
+tangent updates, sensors) and the environment itself (observation, reward, info, wrappers).
+
+Usage: python benchmarks/bench_env.py [--seconds S] [--quick]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import envs  # noqa: E402,F401  (registers BladeCut-v0)
+from envs.baselines import OraclePolicy  # noqa: E402
+from envs.blade_mujoco import CoupledBladeTissue  # noqa: E402
+from envs.tissue import TissueModel  # noqa: E402
+
+#: the issue's floors, env steps per second
+FLOORS = {"default": 500.0, "fast": 2000.0}
+
+
+class _Timers:
+    """Accumulated wall time of TissueModel.step and CoupledBladeTissue.step (class-level
+    wrappers, installed for the benchmark only)."""
+
+    def __init__(self):
+        self.fe = 0.0
+        self.coupled = 0.0
+        for cls, name in ((TissueModel, "fe"), (CoupledBladeTissue, "coupled")):
+            cls.step = self._wrap(cls.step, name)
+
+    def _wrap(self, fn, name):
+        def timed(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                setattr(self, name, getattr(self, name) + time.perf_counter() - t)
+        return timed
+
+    def zero(self):
+        self.fe = self.coupled = 0.0
+
+
+def measure(env, act, seconds: float, timers: _Timers | None, seed: int = 0) -> dict:
+    """Step ``env`` with ``act(obs)`` for ``seconds`` of step time; returns steps/s, step time
+    percentiles (ms), the split of the step time, the mean reset time and episode count."""
+    obs, _ = env.reset(seed=seed)
+    for _ in range(20):  # warm-up: first factorizations, kernel compilation
+        obs, _r, term, trunc, _ = env.step(act(obs))
+        if term or trunc:
+            obs, _ = env.reset()
+    if timers:
+        timers.zero()
+    steps, t_step, t_reset, episodes, ts = 0, 0.0, 0.0, 0, []
+    while t_step < seconds:
+        t = time.perf_counter()
+        obs, _r, term, trunc, _ = env.step(act(obs))
+        dt = time.perf_counter() - t
+        t_step += dt
+        ts.append(dt)
+        steps += 1
+        if term or trunc:
+            t = time.perf_counter()
+            obs, _ = env.reset()
+            t_reset += time.perf_counter() - t
+            episodes += 1
+    ts = np.array(ts) * 1e3
+    row = {"steps_per_s": steps / t_step, "steps": steps, "median_ms": float(np.median(ts)),
+           "p95_ms": float(np.percentile(ts, 95)), "max_ms": float(ts.max()),
+           "episodes": episodes, "reset_ms": 1e3 * t_reset / max(episodes, 1)}
+    if timers:
+        row["fe_share"] = timers.fe / t_step
+        row["coupling_share"] = (timers.coupled - timers.fe) / t_step
+        row["env_share"] = 1.0 - timers.coupled / t_step
+    return row
+
+
+def reset_times(fidelity: str, n: int = 10) -> tuple[float, float]:
+    """Mean (cold, warm) reset time, ms: new parameters every reset vs the same fixed ones."""
+    env = gym.make("BladeCut-v0", fidelity=fidelity)
+    env.reset(seed=0)
+    cold = []
+    for k in range(n):
+        t = time.perf_counter()
+        env.reset(seed=100 + k)
+        env.step(np.zeros(2, dtype=np.float32))  # the first FE step factorizes: part of it
+        cold.append(time.perf_counter() - t)
+    opts = env.unwrapped.episode_parameters
+    env.reset(options=opts)
+    env.step(np.zeros(2, dtype=np.float32))
+    warm = []
+    for _ in range(n):
+        t = time.perf_counter()
+        env.reset(options=opts)
+        env.step(np.zeros(2, dtype=np.float32))
+        warm.append(time.perf_counter() - t)
+    env.close()
+    return 1e3 * float(np.mean(cold)), 1e3 * float(np.mean(warm))
+
+
+def run(seconds: float) -> list[dict]:
+    try:  # the reference first: it needs gymnasium's MuJoCo extra (imageio)
+        ref_env = gym.make("HalfCheetah-v5")
+    except (ImportError, gym.error.DependencyNotInstalled) as err:
+        raise SystemExit(f"HalfCheetah-v5 is not available ({err}); install "
+                         "'gymnasium[mujoco]'") from None
+    ref_env.action_space.seed(0)
+    ref = measure(ref_env, lambda obs: ref_env.action_space.sample(), seconds, None)
+    ref_env.close()
+    ref.update(env="HalfCheetah-v5", policy="random")
+    timers = _Timers()
+    rows = []
+    for fidelity in ("default", "fast"):
+        for policy in ("random", "oracle"):
+            env = gym.make("BladeCut-v0", fidelity=fidelity)
+            if policy == "random":
+                env.action_space.seed(0)
+                act = lambda obs, env=env: env.action_space.sample()  # noqa: E731
+            else:
+                pi = OraclePolicy(env)
+                act = lambda obs, pi=pi: pi.predict(obs)[0]  # noqa: E731
+            row = measure(env, act, seconds, timers)
+            env.close()
+            row.update(env=f"BladeCut-v0 {fidelity}", policy=policy)
+            rows.append(row)
+        cold, warm = reset_times(fidelity)
+        for row in rows[-2:]:
+            row.update(reset_cold_ms=cold, reset_warm_ms=warm)
+    return rows + [ref]
+
+
+def table(rows: list[dict]) -> str:
+    ref = rows[-1]["steps_per_s"]
+    out = ["| env | policy | steps/s | / HalfCheetah | floor | median / p95 / max ms | "
+           "FE / coupling / env | reset cold / warm ms |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        fid = r["env"].split()[-1]
+        floor = FLOORS.get(fid)
+        fl = (f"{floor:.0f} ({'met' if r['steps_per_s'] >= floor else 'not met'})"
+              if floor and r["policy"] == "random" else "")
+        split = (f"{r['fe_share']:.0%} / {r['coupling_share']:.0%} / {r['env_share']:.0%}"
+                 if "fe_share" in r else "")
+        rs = (f"{r['reset_cold_ms']:.0f} / {r['reset_warm_ms']:.1f}"
+              if "reset_cold_ms" in r else f"{r['reset_ms']:.2f}")
+        out.append(f"| {r['env']} | {r['policy']} | {r['steps_per_s']:.0f} | "
+                   f"{r['steps_per_s'] / ref:.3f} | {fl} | {r['median_ms']:.2f} / "
+                   f"{r['p95_ms']:.1f} / {r['max_ms']:.0f} | {split} | {rs} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0,
+                    help="step time measured per row, s (default %(default)s)")
+    ap.add_argument("--quick", action="store_true", help="3 s per row")
+    args = ap.parse_args(argv)
+    seconds = 3.0 if args.quick else args.seconds
+    print(f"# bench_env: {platform.processor() or platform.machine()}, python "
+          f"{platform.python_version()}, {os.cpu_count()} CPUs, {seconds:g} s of steps per row")
+    print(table(run(seconds)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

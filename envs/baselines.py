@@ -1,0 +1,197 @@
+"""Scripted baselines for BladeCut-v0, with the policy interface of Stable-Baselines3:
+``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``.
+
+* :class:`PlungePolicy`: constant-velocity plunge to a nominal tissue thickness (measured by
+  the encoder from the first contact), then withdrawal. It touches the bone whenever the tissue
+  is thinner than the nominal thickness, and leaves tissue uncut when it is thicker.
+* :class:`ForceThresholdPolicy`: constant-velocity plunge that stops and withdraws when the
+  pressing force rises above its recent level by a threshold (the bone is much stiffer than the
+  tissue, so contact with it shows as a sharp rise of the pressing force).
+* :class:`OraclePolicy`: knows the true tissue thickness and blade depth (privileged, read from
+  the environment): presses to ``stop_margin`` above the bone, then withdraws. An upper bound,
+  not a deployable controller.
+
+The first two read the observation only (its layout from ``env.obs_slices``) and accept a batch
+of observations (n_envs, obs_dim) as from a vectorized environment. All three end an episode the
+environment's way, by withdrawing the blade above ``withdraw_height``; the decision to withdraw
+is kept in the observation itself (a negative previous pressing action), so they are stateless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from analytics.validation import in_range
+
+__all__ = ["PlungePolicy", "ForceThresholdPolicy", "OraclePolicy", "BASELINES", "evaluate"]
+
+
+class _ScriptedPolicy:
+    """Common part: the observation layout, the press speed, :meth:`predict` over a batch."""
+
+    def __init__(self, env, speed: float):
+        self.env = env.unwrapped
+        self.obs_slices = self.env.obs_slices
+        self.speed = in_range("speed", speed, 0.0, 1.0, high_open=False)
+
+    def _value(self, obs: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+        return obs[self.obs_slices[name]]
+
+    def _withdrawing(self, obs: NDArray[np.float64]) -> bool:
+        return bool(self._value(obs, "previous_action")[0] < 0.0)
+
+    def _action(self, obs: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Press at ``speed`` until :meth:`_stop` says so, then withdraw at full speed."""
+        a_z = -1.0 if (self._withdrawing(obs) or self._stop(obs)) else self.speed
+        return np.array([a_z, 0.0], dtype=np.float32)
+
+    def _stop(self, obs: NDArray[np.float64]) -> bool:
+        raise NotImplementedError
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """SB3-style: the action (or a batch of actions, one per observation row) and
+        ``state`` unchanged (these policies keep no state)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim == 1:
+            return self._action(obs), state
+        return np.stack([self._action(o) for o in obs]), state
+
+
+class PlungePolicy(_ScriptedPolicy):
+    """Press at ``speed`` (fraction of the maximum pressing speed, in (0, 1]) until the encoder
+    depth since the first contact reaches ``nominal_thickness - stop_margin`` (m), then
+    withdraw. Defaults: 5 mm nominal (the preset's tissue), 0.5 mm margin."""
+
+    def __init__(self, env, nominal_thickness: float = 5e-3, stop_margin: float = 0.5e-3,
+                 speed: float = 1.0):
+        super().__init__(env, speed)
+        self.nominal_thickness = in_range("nominal_thickness", nominal_thickness, 0.0, np.inf)
+        self.stop_margin = in_range("stop_margin", stop_margin, 0.0, self.nominal_thickness,
+                                    low_open=False)
+
+    def _stop(self, obs):
+        return bool(self._value(obs, "depth")[0] >= self.nominal_thickness - self.stop_margin)
+
+
+class ForceThresholdPolicy(_ScriptedPolicy):
+    """Press at ``speed`` (in (0, 1]); once the encoder depth since contact exceeds
+    ``arm_depth`` (m, default 0.5 mm: past the cut initiation transient), stop and withdraw when
+    the pressing force |F_z| exceeds the median |F_z| of the observation's force history (the
+    cutting plateau; the median ignores single-period spikes) by more than ``rise`` N.
+
+    Default ``rise`` 15 N, from the forces of the cutting model (docs/environment.md): steady
+    cutting at full speed takes 8-13 N, and the cut-front releases give single-period spikes of
+    up to ~10 N above the plateau; a blade on bone is held by the z servo at its stall force
+    kv_z v_cmd = 50 N at full speed within one period. Needs ``force_history >= 1``.
+    """
+
+    def __init__(self, env, rise: float = 15.0, arm_depth: float = 0.5e-3, speed: float = 1.0):
+        super().__init__(env, speed)
+        if self.env.force_history < 1:
+            raise ValueError("ForceThresholdPolicy needs an environment with force_history >= 1")
+        self.rise = in_range("rise", rise, 0.0, np.inf)
+        self.arm_depth = in_range("arm_depth", arm_depth, 0.0, np.inf, low_open=False)
+
+    def _stop(self, obs):
+        if self._value(obs, "depth")[0] < self.arm_depth:
+            return False
+        f_now = abs(self._value(obs, "force")[0])
+        plateau = np.median(np.abs(self._value(obs, "force_history")[0::3]))  # past F_z
+        return bool(f_now - plateau > self.rise)
+
+
+class OraclePolicy(_ScriptedPolicy):
+    """Privileged: reads the true tissue thickness, blade depth and cutting force from the
+    (single, unwrapped) environment; presses at ``speed`` (in (0, 1]) towards the depth
+    ``thickness - stop_margin`` (m, default 0.1 mm), commanding at most the speed that closes
+    the remaining gap in one control period plus the z servo's steady error |F_z| / kv (a P
+    velocity servo lags its command by that under load), and withdraws once within
+    ``tolerance`` (m, default 10 um) of the target. ``predict`` takes single observations."""
+
+    def __init__(self, env, stop_margin: float = 0.1e-3, tolerance: float = 10e-6,
+                 speed: float = 1.0):
+        super().__init__(env, speed)
+        self.stop_margin = in_range("stop_margin", stop_margin, 0.0, np.inf)
+        self.tolerance = in_range("tolerance", tolerance, 0.0, np.inf)
+
+    def _gap(self) -> float:
+        e = self.env
+        return e.episode_parameters["tissue_thickness"] - self.stop_margin - e.blade_depth
+
+    def _stop(self, obs):
+        return self._gap() <= self.tolerance
+
+    def _action(self, obs):
+        a = super()._action(obs)
+        if a[0] > 0.0:
+            e = self.env
+            v = self._gap() / e.dt + abs(e.true_force[2]) / e.servo_gain[0]
+            a[0] = min(self.speed, v / e.max_press_speed)
+        return a
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim != 1:
+            raise ValueError("OraclePolicy reads one environment's state: observation must be "
+                             f"a single observation (ndim 1), got ndim {obs.ndim}")
+        return super().predict(obs, state, episode_start, deterministic)
+
+
+#: the baselines by name (constructors taking the environment)
+BASELINES = {"plunge": PlungePolicy, "threshold": ForceThresholdPolicy, "oracle": OraclePolicy}
+
+
+def evaluate(env, policy, episodes: int = 20, seed: int = 0) -> dict[str, float]:
+    """Run ``policy`` for ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...: randomized
+    parameters) on the (single) environment ``env``. Returns the mean return, the fraction of
+    episodes that touched the bone, the mean cut fraction (cut depth / tissue thickness), the
+    success rate (``info["is_success"]`` at the end) and the mean episode length in steps."""
+    stats = {"return": 0.0, "bone_touched": 0.0, "cut_fraction": 0.0, "success": 0.0,
+             "steps": 0.0}
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        done = False
+        while not done:
+            obs, r, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            done = terminated or truncated
+            stats["return"] += r
+            stats["steps"] += 1
+        stats["bone_touched"] += info["bone_touched"]
+        stats["cut_fraction"] += info["cut_depth"] / info["tissue_thickness"]
+        stats["success"] += info["is_success"]
+    return {k: v / episodes for k, v in stats.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m envs.baselines [--fidelity fast] [--episodes 20]``: a table of the three
+    baselines on BladeCut-v0 (default parameter randomization), with bone contact ending the
+    episode (the default) and without."""
+    import argparse
+
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers BladeCut-v0)
+
+    ap = argparse.ArgumentParser(description="Evaluate the scripted BladeCut-v0 baselines")
+    ap.add_argument("--fidelity", default="fast")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    print(f"# BladeCut-v0 {a.fidelity}, {a.episodes} episodes (seeds {a.seed}...)")
+    print("| baseline | bone contact ends | return | bone touched | cut fraction | success "
+          "| steps |")
+    print("|---|---|---|---|---|---|---|")
+    for stop in (True, False):
+        env = gym.make("BladeCut-v0", fidelity=a.fidelity, terminate_on_bone_contact=stop)
+        for name, cls in BASELINES.items():
+            s = evaluate(env, cls(env), a.episodes, a.seed)
+            print(f"| {name} | {'yes' if stop else 'no'} | {s['return']:.2f} | "
+                  f"{s['bone_touched']:.0%} | {s['cut_fraction']:.3f} | {s['success']:.0%} | "
+                  f"{s['steps']:.0f} |")
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

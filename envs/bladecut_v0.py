@@ -1,0 +1,592 @@
+"""BladeCut-v0: cut as deep as possible through tissue on bone without touching the bone.
+
+A deboning robot presses (and slices) a blade through a tissue layer of unknown thickness on
+bone. It senses the bone's proximity only through the blade forces. The blade is a MuJoCo body on
+a two-axis mount driven by velocity servos; the tissue is the cutting finite-element model of
+:mod:`envs.tissue` (fidelity presets of :mod:`envs.tissue.presets`); the two are advanced
+together by :class:`envs.blade_mujoco.CoupledBladeTissue`, one control period per env step
+(the coupling scheme and its stability: docs/coupling.md). The environment itself is described
+in docs/environment.md.
+
+Conventions: SI units; project axes x along the blade (slicing), y across it, z = depth, pointing
+down into the material from the tissue surface; forces are those on the blade (F_z < 0 while the
+tissue pushes the blade up).
+
+Action: Box([-1, 1]^2), float32, clipped to the box: (a_z, a_x) -> commanded blade velocities
+v_z = a_z * max_press_speed (> 0 presses deeper, < 0 withdraws) and v_x = a_x * max_slice_speed.
+A non-finite action raises ValueError.
+
+Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
+:attr:`BladeCutEnv.obs_slices`), only what a real robot measures:
+
+* ``depth``: blade travel along z since the first contact with the tissue surface, m (0 before
+  it), from the z encoder zeroed at the first period in which the blade touches the tissue;
+* ``contact``: 1.0 once that first contact has happened, else 0.0;
+* ``x``: slicing travel from the x encoder, m;
+* ``velocity``: (v_z, v_x), m/s;
+* ``force``: the F/T sensor's force, tared for the tool weight, as (F_z pressing, F_y lateral,
+  F_x slicing), N, with Gaussian noise of standard deviation ``force_noise`` N per component;
+* ``previous_action``: the (clipped) action of the previous step (0 after reset);
+* ``force_history``: the measured ``force`` of the ``force_history`` previous periods, newest
+  first, 3 components each (zeros before the first steps).
+
+The tissue thickness, the bone position, the true (noise-free) force, the cut depth and every
+randomized parameter are privileged: they are in ``info`` only.
+
+Reward (each term is an ``info`` entry; every weight a constructor argument, >= 0):
+``reward_progress = progress_weight * (increase of the cut depth in m)``,
+``reward_bone_contact = -bone_contact_weight`` in a period that ends in bone contact,
+``reward_bone_force = -bone_force_weight * |F_bone|`` (N, the FE bone contact force),
+``reward_time = -time_weight * dt`` and ``reward_ctrl = -ctrl_cost_weight * dt * |a|^2``
+(``dt`` = control period, s: time and effort are priced per second, so the balance does not
+change with ``frame_skip``); ``reward`` is their sum.
+
+Episode end: ``terminated`` on bone contact (``terminate_on_bone_contact``), on a cut through to
+within ``cut_through_margin`` of the bone (``terminate_on_cut_through``, off by default: the
+termination itself would tell the policy where the bone is), when the blade is withdrawn more
+than ``withdraw_height`` above the tissue surface (the robot's way of saying "done"), or when the
+slicing travel leaves ``|x| <= slice_limit``. ``truncated`` when the simulation becomes
+unhealthy (MuJoCo warning or non-finite state, FE contact non-convergence, force or speed
+bound: ``info["sim_failure"]`` True and the reason in ``info["sim_failure_reason"]``), and by
+``max_episode_steps`` of the registration (TimeLimit).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from numpy.typing import NDArray
+
+from analytics.validation import finite_array, in_range
+from envs.blade_mujoco import CoupledBladeTissue, CouplingStep, world_to_project
+from envs.tissue.config import TissueConfig
+from envs.tissue.presets import FIDELITIES, cutting_config
+
+__all__ = ["BladeCutEnv", "RANDOMIZED", "REWARD_TERMS", "END_FLAGS"]
+
+#: Parameters drawn at every reset (in this order), each from its ``<name>_range`` constructor
+#: argument; ``reset(options={name: value})`` fixes any of them.
+RANDOMIZED: tuple[str, ...] = ("tissue_thickness", "modulus_scale", "relaxation_time_scale",
+                               "tau_c", "G_c", "mu", "force_noise")
+
+#: The reward terms (``info`` keys, in summation order).
+REWARD_TERMS: tuple[str, ...] = ("reward_progress", "reward_bone_contact", "reward_bone_force",
+                                 "reward_time", "reward_ctrl")
+
+#: The termination causes (``info`` flags).
+END_FLAGS: tuple[str, ...] = ("bone_contact_end", "cut_through", "withdrawn",
+                              "out_of_workspace")
+
+# lower bound of each randomized parameter (tissue_thickness: from the fidelity) and whether the
+# bound itself is allowed; upper bounds are +inf except tissue_thickness (the blade height)
+_LOWER: dict[str, tuple[float, bool]] = {
+    "modulus_scale": (0.0, False), "relaxation_time_scale": (0.0, False), "tau_c": (0.0, False),
+    "G_c": (0.0, False), "mu": (0.0, True), "force_noise": (0.0, True)}
+
+#: range of the position encoders (m): far beyond the workspace
+ENCODER_RANGE = 0.1
+
+_WEIGHTS = ("progress_weight", "bone_contact_weight", "bone_force_weight", "time_weight",
+            "ctrl_cost_weight")
+
+
+def _number(name: str, value, low: float, high: float = np.inf, *, low_open: bool = True,
+            high_open: bool = True) -> float:
+    """``value`` as a float inside (low, high) (bounds closed where asked); ValueError naming
+    ``name`` and the allowed interval otherwise (also for a non-number)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    return in_range(name, v, low, high, low_open=low_open, high_open=high_open)
+
+
+def _range(name: str, value, low: float, high: float, low_closed: bool) -> tuple[float, float]:
+    """Validate a (low, high) pair with low <= high inside [low, high] (low open unless
+    ``low_closed``); ValueError naming ``name`` and the allowed interval."""
+    try:
+        a = finite_array(name, value).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (low, high) of finite numbers, "
+                         f"got {value!r}") from None
+    if a.shape != (2,) or a[0] > a[1]:
+        raise ValueError(f"{name} must be a pair (low, high) with low <= high, got {value!r}")
+    for v in a:
+        in_range(name, v, low, high, low_open=not low_closed, high_open=False)
+    return float(a[0]), float(a[1])
+
+
+class BladeCutEnv(gym.Env, EzPickle):
+    """The BladeCut-v0 environment (module docstring: spaces, reward, episode end).
+
+    Parameters
+    ----------
+    fidelity : cutting-model preset, a key of ``envs.tissue.presets.FIDELITIES``: "fast",
+        "default" or "accurate" (element size at the cut 0.375 / 0.25 / 0.125 mm).
+    frame_skip : MuJoCo substeps of 1 ms per env step (integer >= 1); control period
+        dt = frame_skip ms (default 10 ms).
+    max_press_speed : blade speed along z at |a_z| = 1, m/s, in (0, 0.05] (the z servo's command
+        range); default 0.02 (0.2 mm per 10 ms period).
+    max_slice_speed : blade speed along x at |a_x| = 1, m/s, in (0, 0.1] (the x servo's command
+        range); default 0.05.
+    progress_weight : reward per metre of new cut depth, >= 0; default 1000 (1 per mm).
+    bone_contact_weight : penalty per period ending in bone contact, >= 0; default 10 (more than
+        the whole progress reward of the thickest tissue, 8).
+    bone_force_weight : penalty per newton of bone contact force per period, >= 0; default 0.1.
+    time_weight : penalty per second of episode time, >= 0; default 0.1.
+    ctrl_cost_weight : penalty per second per unit |a|^2, >= 0; default 0.1.
+    terminate_on_bone_contact : end the episode at the first bone contact (default True).
+    terminate_on_cut_through : end the episode once the uncut tissue under the cut is at most
+        ``cut_through_margin`` (default False: that end would reveal the bone's position).
+    cut_through_margin : uncut tissue thickness, m, >= 0, below which the cut counts as through
+        (``info["is_success"]`` and the optional termination); default 0.2e-3.
+    withdraw_height : the episode ends when the edge is more than this above the undeformed
+        tissue surface, m, > 1e-3 (the blade starts 1 mm above it); default 3e-3.
+    slice_limit : the episode ends when |x| (slicing travel) exceeds this, m, > 0; default
+        0.02 (the tissue block is 4 blade lengths = 60 mm long, the blade 15 mm).
+    thickness_range : tissue thickness, m, drawn uniformly at reset; default (3e-3, 8e-3). Both
+        ends in [8 h_cut, blade height]: the cutting model needs >= 8 element rows (fast: 3 mm,
+        default: 2 mm, accurate: 1 mm), and the blade is 20 mm high.
+    modulus_scale_range : factor on every Prony modulus (E_inf and the E_i; K if given) of the
+        preset tissue, > 0; default (0.7, 1.3): piece-to-piece stiffness scatter.
+    relaxation_time_scale_range : factor on the Prony relaxation times, > 0; default (0.5, 2).
+    tau_c_range : critical Tresca stress of cut initiation, Pa, > 0; default (15e3, 35e3)
+        around the preset's 25 kPa.
+    G_c_range : fracture energy, J/m^2, > 0; default (300, 700) around the preset's 500.
+    mu_range : blade-tissue Coulomb friction coefficient, >= 0; default (0.2, 0.4) around 0.3.
+    force_noise_range : standard deviation of the force sensor noise, N, >= 0; default
+        (0.01, 0.1) (a small F/T sensor's resolution to a noisy cell).
+    force_history : number of previous force readings in the observation, integer >= 0;
+        default 4.
+    model_cache_size : coupled models (MuJoCo scene + FE model with its factorizations) kept
+        for reuse, keyed by the tissue configuration, integer >= 1; default 4. A reset with a
+        configuration seen before (e.g. parameters fixed by ``options``) skips the build.
+    render_mode : None, "rgb_array" or "human" (a pygame window; without a display it draws
+        into SDL's dummy video driver).
+    width, height : frame size in pixels (integers >= 64): the left half is the MuJoCo view
+        from ``camera``, the right half the FE cross-section coloured by Tresca stress.
+        Defaults 960 x 480.
+    camera : MuJoCo camera of the left panel: "oblique" (default) or "section".
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+
+    def __init__(self, fidelity: str = "default", frame_skip: int = 10,
+                 max_press_speed: float = 0.02, max_slice_speed: float = 0.05,
+                 progress_weight: float = 1000.0, bone_contact_weight: float = 10.0,
+                 bone_force_weight: float = 0.1, time_weight: float = 0.1,
+                 ctrl_cost_weight: float = 0.1, terminate_on_bone_contact: bool = True,
+                 terminate_on_cut_through: bool = False, cut_through_margin: float = 0.2e-3,
+                 withdraw_height: float = 3e-3, slice_limit: float = 0.02,
+                 thickness_range: tuple[float, float] = (3e-3, 8e-3),
+                 modulus_scale_range: tuple[float, float] = (0.7, 1.3),
+                 relaxation_time_scale_range: tuple[float, float] = (0.5, 2.0),
+                 tau_c_range: tuple[float, float] = (15e3, 35e3),
+                 G_c_range: tuple[float, float] = (300.0, 700.0),
+                 mu_range: tuple[float, float] = (0.2, 0.4),
+                 force_noise_range: tuple[float, float] = (0.01, 0.1),
+                 force_history: int = 4, model_cache_size: int = 4,
+                 render_mode: str | None = None, width: int = 960, height: int = 480,
+                 camera: str = "oblique"):
+        args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        EzPickle.__init__(self, **args)
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
+        self.fidelity = fidelity
+        self._base = cutting_config(fidelity)
+        for name in _WEIGHTS:
+            setattr(self, name, _number(name, args[name], 0.0, low_open=False))
+        self.terminate_on_bone_contact = bool(terminate_on_bone_contact)
+        self.terminate_on_cut_through = bool(terminate_on_cut_through)
+        self.cut_through_margin = _number("cut_through_margin", cut_through_margin, 0.0,
+                                          low_open=False)
+        self.withdraw_height = _number("withdraw_height", withdraw_height, 1e-3)
+        self.slice_limit = _number("slice_limit", slice_limit, 0.0)
+        self.force_history = self._count("force_history", force_history, 0)
+        self.model_cache_size = self._count("model_cache_size", model_cache_size, 1)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.width = self._count("width", width, 64)
+        self.height = self._count("height", height, 64)
+        if camera not in ("oblique", "section"):
+            raise ValueError(f"camera must be 'oblique' or 'section', got {camera!r}")
+        self.camera = camera
+        # ranges; the thickness range is checked against the scene (blade height) below
+        h_min = 8.0 * self._base.h_cut * self._base.depth_ratio
+        th = _range("thickness_range", thickness_range, h_min, np.inf, True)
+        self._ranges: dict[str, tuple[float, float]] = {"tissue_thickness": th}
+        for name, (low, closed) in _LOWER.items():
+            self._ranges[name] = _range(f"{name}_range", args[f"{name}_range"], low, np.inf,
+                                        closed)
+        self._cache: OrderedDict[TissueConfig, CoupledBladeTissue] = OrderedDict()
+        # a first model (the thinnest tissue, the cheapest) for the scene's constants
+        self._params = {k: 0.5 * (lo + hi) for k, (lo, hi) in self._ranges.items()}
+        self._params["tissue_thickness"] = th[0]
+        self._coupled = self._coupled_for(self._tissue_config(self._params), frame_skip)
+        scene = self._coupled.scene
+        self._max_thickness = float(scene.blade_height)
+        _range("thickness_range", th, h_min, self._max_thickness, True)
+        vlim = scene.velocity_limit
+        self.max_press_speed = _number("max_press_speed", max_press_speed, 0.0, vlim[0],
+                                       high_open=False)
+        self.max_slice_speed = _number("max_slice_speed", max_slice_speed, 0.0, vlim[1],
+                                       high_open=False)
+        self.frame_skip = self._coupled.frame_skip
+        self.dt = float(self._coupled.control_period)
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        #: tare of the F/T sensor: the tool weight in project axes, N
+        self._tare = scene.blade_mass * world_to_project(scene.model.opt.gravity)
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        #: observation layout: name -> number of entries, in order (as Gymnasium's MuJoCo v5)
+        self.observation_structure = {"depth": 1, "contact": 1, "x": 1, "velocity": 2,
+                                      "force": 3, "previous_action": 2,
+                                      "force_history": 3 * self.force_history}
+        ends = np.cumsum(list(self.observation_structure.values()))
+        #: name -> slice of the observation vector
+        self.obs_slices = {k: slice(int(e - n), int(e)) for (k, n), e in
+                           zip(self.observation_structure.items(), ends)}
+        # sensor ranges (readings saturate there): encoders +-ENCODER_RANGE, velocities the
+        # coupling's health bound (10 x the largest servo command), forces its force bound
+        # (50 x the largest servo force); an episode ends long before the first two are reached
+        bound = {"depth": ENCODER_RANGE, "contact": 1.0, "x": ENCODER_RANGE,
+                 "velocity": self._coupled.velocity_bound, "force": self._coupled.force_bound,
+                 "previous_action": 1.0, "force_history": self._coupled.force_bound}
+        high = np.concatenate([np.full(n, bound[k]) for k, n in
+                               self.observation_structure.items()])
+        low = -high
+        low[self.obs_slices["contact"]] = 0.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self._obs_low, self._obs_high = low, high
+        self._renderer = None
+        self._renderer_model = None
+        self._section = None
+        self._window = None
+        self._start_episode(self._coupled.reset())
+
+    @staticmethod
+    def _count(name: str, value, low: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        return int(value)
+
+    # ------------------------------------------------------------------ models
+    def _tissue_config(self, p: dict[str, float]) -> TissueConfig:
+        """The cutting configuration of the fidelity preset with the parameters ``p``."""
+        b = self._base
+        mat = b.material
+        s, ts = p["modulus_scale"], p["relaxation_time_scale"]
+        material = replace(mat, E_inf=mat.E_inf * s, E_i=tuple(e * s for e in mat.E_i),
+                           tau_i=tuple(t * ts for t in mat.tau_i),
+                           K=None if mat.K is None else mat.K * s)
+        return replace(b, tissue_thickness=p["tissue_thickness"], material=material,
+                       fracture=replace(b.fracture, tau_c=p["tau_c"], G_c=p["G_c"]),
+                       blade=replace(b.blade, mu=p["mu"]))
+
+    def _coupled_for(self, cfg: TissueConfig, frame_skip: int) -> CoupledBladeTissue:
+        """The coupled model of ``cfg`` from the LRU cache, built on a miss."""
+        c = self._cache.pop(cfg, None)
+        if c is None:
+            c = CoupledBladeTissue(cfg, frame_skip=frame_skip)
+            while len(self._cache) >= self.model_cache_size:
+                self._cache.popitem(last=False)
+        self._cache[cfg] = c
+        return c
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Draw the episode's parameters (:data:`RANDOMIZED`, each uniform in its range, from
+        ``self.np_random``; ``options`` = {name: value} fixes any of them, within the bounds of
+        the corresponding ``*_range`` argument) and reset the blade 1 mm above the tissue."""
+        super().reset(seed=seed)
+        fixed = dict(options or {})
+        unknown = sorted(set(fixed) - set(RANDOMIZED))
+        if unknown:
+            raise ValueError(f"options has unknown keys {unknown}; allowed: {list(RANDOMIZED)}")
+        u = self.np_random.uniform(size=len(RANDOMIZED))  # always all: same stream per seed
+        p = {k: float(lo + ui * (hi - lo)) for (k, (lo, hi)), ui in zip(self._ranges.items(), u)}
+        for k, v in fixed.items():
+            if k == "tissue_thickness":
+                lo, hi = 8.0 * self._base.h_cut * self._base.depth_ratio, self._max_thickness
+                p[k] = _number(k, v, lo, hi, low_open=False, high_open=False)
+            else:
+                low, closed = _LOWER[k]
+                p[k] = _number(k, v, low, low_open=not closed)
+        self._params = p
+        self._coupled = self._coupled_for(self._tissue_config(p), self.frame_skip)
+        self._start_episode(self._coupled.reset())
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), self._get_info()
+
+    def _start_episode(self, cs: CouplingStep) -> None:
+        self._cs = cs
+        self._contact_depth: float | None = None
+        self._cut_depth = 0.0
+        self._bone_touched = False
+        self._prev_action = np.zeros(2)
+        self._history = np.zeros((self.force_history, 3))
+        self._measured = self._measure(cs)
+        self._terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        self._ends = dict.fromkeys(END_FLAGS, False)
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (in [-1, 1]^2), got {a.tolist()!r}")
+        a = np.clip(a, -1.0, 1.0)
+        cs = self._coupled.step(float(a[0]) * self.max_press_speed,
+                                float(a[1]) * self.max_slice_speed)
+        self._cs = cs
+        fe = cs.fe
+        if fe is not None:
+            if self._contact_depth is None and fe.n_contact > 0:
+                self._contact_depth = cs.depth
+            new_cut = float(fe.cut_depth)
+        else:
+            new_cut = self._cut_depth
+        progress = max(new_cut - self._cut_depth, 0.0)
+        self._cut_depth = max(new_cut, self._cut_depth)
+        bone_force = float(np.linalg.norm(fe.bone_force)) if fe is not None else 0.0
+        self._bone_touched |= cs.bone_contact
+        self._terms = {
+            "reward_progress": self.progress_weight * progress,
+            "reward_bone_contact": -self.bone_contact_weight * float(cs.bone_contact),
+            "reward_bone_force": -self.bone_force_weight * bone_force,
+            "reward_time": -self.time_weight * self.dt,
+            "reward_ctrl": -self.ctrl_cost_weight * self.dt * float(a @ a),
+        }
+        reward = float(sum(self._terms.values()))
+        self._ends = {
+            "bone_contact_end": self.terminate_on_bone_contact and cs.bone_contact,
+            "cut_through": self.terminate_on_cut_through and self._uncut <= self.cut_through_margin,
+            "withdrawn": cs.depth < -self.withdraw_height,
+            "out_of_workspace": abs(cs.x) > self.slice_limit,
+        }
+        terminated = bool(any(self._ends.values()))
+        truncated = not cs.healthy
+        # the previous reading goes into the history, then the new one is taken
+        if self.force_history:
+            self._history = np.roll(self._history, 1, axis=0)
+            self._history[0] = self._measured
+        self._measured = self._measure(cs)
+        self._prev_action = a
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), reward, terminated, truncated, self._get_info()
+
+    # ------------------------------------------------------------------ privileged state
+    @property
+    def episode_parameters(self) -> dict[str, float]:
+        """The current episode's parameters, :data:`RANDOMIZED` name -> value (privileged)."""
+        return dict(self._params)
+
+    @property
+    def blade_depth(self) -> float:
+        """True depth of the blade edge below the undeformed tissue surface, m (privileged)."""
+        return self._coupled.scene.depth
+
+    @property
+    def true_force(self) -> NDArray[np.float64]:
+        """(3,) noise-free cutting force on the blade (F_x, F_y, F_z), N (privileged)."""
+        return self._cs.force.copy()
+
+    @property
+    def servo_gain(self) -> NDArray[np.float64]:
+        """(2,) velocity gains (kv_z, kv_x) of the servos, N s/m."""
+        m = self._coupled.scene.model
+        return np.array([m.actuator("v_z").gainprm[0], m.actuator("v_x").gainprm[0]])
+
+    # ------------------------------------------------------------------ observation, info
+    def _measure(self, cs: CouplingStep) -> NDArray[np.float64]:
+        """Tared, noisy F/T force as (F_z, F_y, F_x), N."""
+        f = cs.ft_force - self._tare
+        noise = self._params["force_noise"] * self.np_random.standard_normal(3)
+        return np.array([f[2], f[1], f[0]]) + noise
+
+    @property
+    def _uncut(self) -> float:
+        """Tissue left under the cut, m (privileged)."""
+        return max(self._params["tissue_thickness"] - self._cut_depth, 0.0)
+
+    def _get_obs(self) -> NDArray[np.float64]:
+        cs = self._cs
+        touched = self._contact_depth is not None
+        depth = cs.depth - self._contact_depth if touched else 0.0
+        obs = np.concatenate(([depth, float(touched), cs.x, cs.velocity[2], cs.velocity[0]],
+                              self._measured, self._prev_action, self._history.ravel()))
+        return np.clip(obs, self._obs_low, self._obs_high)
+
+    def _get_info(self) -> dict:
+        cs = self._cs
+        fe = cs.fe
+        th = self._params["tissue_thickness"]
+        info = {
+            **self._terms,
+            **{k: float(v) for k, v in self._params.items()},
+            "cut_depth": self._cut_depth,
+            "uncut_thickness": self._uncut,
+            "blade_depth": cs.depth,
+            "remaining_thickness": th - cs.depth,
+            "bone_depth": th,
+            "bone_contact": bool(cs.bone_contact),
+            "bone_force": float(np.linalg.norm(fe.bone_force)) if fe is not None else 0.0,
+            "true_force": cs.force.copy(),
+            "bone_touched": self._bone_touched,
+            "is_success": bool(self._uncut <= self.cut_through_margin and not self._bone_touched),
+            **self._ends,
+            "sim_failure": not cs.healthy,
+            "sim_failure_reason": "; ".join(self._coupled.health.reasons),
+        }
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        """rgb_array: an (height, width, 3) uint8 frame; human: shows it (returns None)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode="
+                            "'rgb_array' or 'human' to the constructor")
+            return None
+        frame = np.concatenate([self._scene_image(), self._section_image()], axis=1)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def _scene_image(self) -> NDArray[np.uint8]:
+        import mujoco
+
+        model = self._coupled.scene.model
+        w = self.width // 2
+        if self._renderer is None or self._renderer_model is not model:
+            if self._renderer is not None:
+                self._renderer.close()
+            _use_egl_without_display()
+            model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), w)
+            model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
+            self._renderer = mujoco.Renderer(model, self.height, w)
+            self._renderer_model = model
+        self._renderer.update_scene(self._coupled.scene.data, camera=self.camera)
+        return self._renderer.render().copy()
+
+    def _section_image(self) -> NDArray[np.uint8]:
+        if self._section is None:
+            self._section = _SectionPanel(self.width - self.width // 2, self.height)
+        return self._section.draw(self._coupled, self._params)
+
+    def _show(self, frame: NDArray[np.uint8]) -> None:
+        if self._window is None:
+            os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+            if not _has_display():
+                os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+            import pygame
+
+            pygame.display.init()
+            pygame.display.set_caption("BladeCut-v0")
+            self._window = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
+            self._clock = pygame.time.Clock()
+        import pygame
+
+        self._window.blit(pygame.surfarray.make_surface(frame.swapaxes(0, 1)), (0, 0))
+        pygame.event.pump()
+        pygame.display.flip()
+        self._clock.tick(self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._window = None
+        self._section = None
+
+
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _use_egl_without_display() -> None:
+    """Headless rendering whatever the import order: MuJoCo picks its OpenGL backend from
+    MUJOCO_GL when it is first imported (GLFW when unset), and GLFW needs a display. Without
+    one, point the Renderer's context class at MuJoCo's EGL context instead."""
+    import sys
+
+    import mujoco
+
+    if _has_display():
+        return
+    gl = sys.modules[mujoco.Renderer.__module__].gl_context
+    if getattr(gl, "GLContext", None) is not None and gl.GLContext.__module__.startswith(
+            "mujoco.glfw"):
+        from mujoco.egl import GLContext
+
+        gl.GLContext = GLContext
+
+
+class _SectionPanel:
+    """The FE cross-section as an image: the deformed mesh (the meshed half y <= y_cut and its
+    mirror image: the scene is symmetric about the cut plane) with the tissue coloured by the
+    element Tresca stress (0 to twice the initiation stress tau_c), the bone in bone colour,
+    the blade outline at its pose."""
+
+    def __init__(self, width: int, height: int, dpi: int = 100):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
+
+        self.fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.fig)
+        self.ax = self.fig.add_axes((0.15, 0.1, 0.65, 0.82))
+        self.cax = self.fig.add_axes((0.85, 0.08, 0.03, 0.84))
+        self.tissue = PolyCollection([], cmap="viridis", edgecolors="none")
+        self.bone = PolyCollection([], facecolors=(0.93, 0.9, 0.8), edgecolors=(0.6, 0.6, 0.6),
+                                   linewidths=0.2)
+        self.blade = PolyCollection([], facecolors=(0.78, 0.8, 0.84), edgecolors="r",
+                                    linewidths=0.8)
+        for c in (self.tissue, self.bone, self.blade):
+            self.ax.add_collection(c)
+        self.fig.colorbar(self.tissue, cax=self.cax, label="Tresca stress (kPa)")
+        self.ax.set_aspect("equal", adjustable="box")
+        self.ax.set_xlabel("y (mm)")
+        self.ax.set_ylabel("depth z (mm)")
+        self._limits = None
+
+    def draw(self, coupled: CoupledBladeTissue, params: dict[str, float]) -> NDArray[np.uint8]:
+        fe, cfg = coupled.fe, coupled.config
+        X = fe.mesh.nodes + fe.displacements()[:, 1:]
+        act = fe.active
+        polys = X[fe.mesh.elements[act]] * 1e3
+        mirror = polys.copy()
+        mirror[..., 0] = 2e3 * cfg.y_cut - mirror[..., 0]
+        bone = np.tile(fe.layer[act] == 1, 2)
+        polys = np.concatenate([polys, mirror])
+        tr = np.tile(fe.tresca()[act] / 1e3, 2)
+        self.tissue.set_verts(list(polys[~bone]))
+        self.tissue.set_array(tr[~bone])
+        self.tissue.set_clim(0.0, 2.0 * params["tau_c"] / 1e3)
+        self.bone.set_verts(list(polys[bone]))
+        sc = coupled.scene
+        self.blade.set_verts([(sc.blade_outline + [sc.y_pose, sc.depth]) * 1e3])
+        half = min(4e-3, 0.5 * cfg.width)  # the 8 mm around the cut
+        limits = ((cfg.y_cut - half) * 1e3, (cfg.y_cut + half) * 1e3, cfg.depth * 1e3, -3.0)
+        if limits != self._limits:
+            self.ax.set_xlim(limits[0], limits[1])
+            self.ax.set_ylim(limits[2], limits[3])
+            self._limits = limits
+        self.ax.set_title(f"t = {coupled.time:.2f} s, cut {fe.cut_depth * 1e3:.2f} of "
+                          f"{cfg.tissue_thickness * 1e3:.2f} mm", fontsize=9)
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()

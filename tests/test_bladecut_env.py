@@ -1,0 +1,542 @@
+"""The BladeCut-v0 Gymnasium environment (envs/bladecut_v0.py) and its scripted baselines.
+
+Fast tests use the "fast" fidelity and short episodes (a few seconds each); the stability test on
+bone uses the default fidelity. Slow-marked: 200 random-action episodes per fidelity.
+"""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+import envs
+from envs.baselines import ForceThresholdPolicy, OraclePolicy, PlungePolicy
+from envs.bladecut_v0 import END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv
+from envs.tissue import ContactConvergenceError
+
+#: every randomized parameter fixed (evaluation setting), thickness 4 mm
+FIXED = {"tissue_thickness": 4e-3, "modulus_scale": 1.0, "relaxation_time_scale": 1.0,
+         "tau_c": 25e3, "G_c": 500.0, "mu": 0.3, "force_noise": 0.05}
+
+
+def _actions(n: int, seed: int = 0) -> np.ndarray:
+    """Actions that press on average (so the blade cuts) and slice both ways."""
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(-0.3, 1.0, n), rng.uniform(-1.0, 1.0, n)])
+
+
+def _rollout(env, actions, seed, options=None):
+    """(observations, rewards, infos) of reset(seed) + the given actions, until the end."""
+    obs, info = env.reset(seed=seed, options=options)
+    O, R, I = [obs], [], [info]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        O.append(obs)
+        R.append(r)
+        I.append(info)
+        if term or trunc:
+            break
+    return np.array(O), np.array(R), I
+
+
+def _run(env, policy, seed, options=None, max_steps=1000):
+    """Run ``policy`` for one episode; returns the list of infos of the steps. Every step's
+    ``terminated`` must be explained by one of the END_FLAGS."""
+    obs, _ = env.reset(seed=seed, options=options)
+    infos = []
+    for _ in range(max_steps):
+        obs, _r, term, trunc, info = env.step(policy.predict(obs)[0])
+        assert term == any(info[f] for f in END_FLAGS)
+        infos.append(info)
+        if term or trunc:
+            break
+    return infos
+
+
+# ----------------------------------------------------------------------------- ecosystem
+def test_checkers_pass_without_warnings():
+    env = gym.make("BladeCut-v0", fidelity="fast")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # also renders both declared modes (new envs from the spec) and checks close()
+        gym_check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_registration_forms():
+    spec = gym.spec("BladeCut-v0")
+    assert spec.max_episode_steps == envs.MAX_EPISODE_STEPS == 1000
+    env = gym.make("BladeCut-v0", fidelity="fast", frame_skip=20, progress_weight=2.0)
+    u = env.unwrapped
+    assert isinstance(u, BladeCutEnv)
+    assert (u.fidelity, u.frame_skip, u.progress_weight) == ("fast", 20, 2.0)
+    assert u.dt == pytest.approx(0.02, rel=1e-12)
+    assert env.spec.max_episode_steps == 1000
+    env.close()
+    # "module:id" with nothing imported first (a fresh interpreter)
+    code = ("import gymnasium as gym, sys; e = gym.make('envs:BladeCut-v0', fidelity='fast'); "
+            "e.reset(seed=0); assert 'envs' in sys.modules; "
+            "print(type(e.unwrapped).__name__, e.spec.max_episode_steps)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-2:] == ["BladeCutEnv", "1000"]
+
+
+def test_truncation_by_the_time_limit():
+    env = gym.make("BladeCut-v0", fidelity="fast", max_episode_steps=3)
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(2))[2:4] for _ in range(3)]
+    assert ends == [(False, False), (False, False), (False, True)]
+
+
+def test_same_seed_same_trajectory():
+    acts = _actions(40)
+    a = BladeCutEnv(fidelity="fast")
+    O1, R1, I1 = _rollout(a, acts, seed=7)
+    # another env that ran a different episode first (other model, other FE history)
+    b = BladeCutEnv(fidelity="fast")
+    _rollout(b, acts[:15], seed=3)
+    O2, R2, _ = _rollout(b, acts, seed=7)
+    # and the first env again: its model comes from the cache, reset after an episode
+    model = a._coupled
+    O3, R3, _ = _rollout(a, acts, seed=7)
+    assert a._coupled is model
+    for O, R in ((O2, R2), (O3, R3)):  # bit-for-bit: nothing but the seed drives it
+        np.testing.assert_array_equal(O, O1)
+        np.testing.assert_array_equal(R, R1)
+    assert I1[-1]["cut_depth"] > 1e-3  # the trajectory did cut (the comparison means something)
+    # another seed draws other parameters and other sensor noise
+    O4, _, I4 = _rollout(a, acts[:5], seed=8)
+    assert I4[0]["tissue_thickness"] != I1[0]["tissue_thickness"]
+    assert not np.array_equal(O4[0], O1[0])
+
+
+def test_reset_options_fix_the_parameters():
+    env = BladeCutEnv(fidelity="fast")
+    _, info = env.reset(seed=1, options=FIXED)
+    assert {k: info[k] for k in RANDOMIZED} == FIXED
+    assert env.episode_parameters == FIXED
+    cfg = env._coupled.config
+    assert (cfg.tissue_thickness, cfg.fracture.G_c, cfg.fracture.tau_c, cfg.blade.mu) == (
+        4e-3, 500.0, 25e3, 0.3)
+    assert cfg.material == env._base.material  # scales 1: the preset tissue itself
+    # a partial fix keeps the other draws of the seed: the stream does not depend on options
+    _, i1 = env.reset(seed=2)
+    _, i2 = env.reset(seed=2, options={"G_c": 400.0})
+    assert i2["G_c"] == 400.0
+    assert all(i1[k] == i2[k] for k in RANDOMIZED if k != "G_c")
+    # the draws stay inside the constructor's ranges
+    for seed in range(5):
+        _, info = env.reset(seed=seed)
+        for k in RANDOMIZED:
+            lo, hi = env._ranges[k]
+            assert lo <= info[k] <= hi
+
+
+def test_randomized_material_scales_the_prony_series():
+    env = BladeCutEnv(fidelity="fast")
+    env.reset(seed=0, options={"modulus_scale": 1.25, "relaxation_time_scale": 0.5})
+    base, mat = env._base.material, env._coupled.config.material
+    assert mat.E_inf == pytest.approx(1.25 * base.E_inf, rel=1e-15)
+    np.testing.assert_allclose(mat.E_i, 1.25 * np.array(base.E_i), rtol=1e-15)
+    np.testing.assert_allclose(mat.tau_i, 0.5 * np.array(base.tau_i), rtol=1e-15)
+    assert mat.nu0 == pytest.approx(base.nu0, rel=1e-12)  # same Poisson ratio: K scales too
+
+
+def test_action_is_clipped_and_non_finite_raises():
+    env = BladeCutEnv(fidelity="fast")
+    big = np.array([[5.0, -7.0]] * 12)
+    O1, R1, I1 = _rollout(env, big, seed=0)
+    O2, R2, I2 = _rollout(env, np.clip(big, -1, 1), seed=0)
+    np.testing.assert_array_equal(O1, O2)
+    np.testing.assert_array_equal(R1, R2)
+    # the clipped action is what is priced and echoed: |a|^2 = 2
+    assert I1[-1]["reward_ctrl"] == pytest.approx(-env.ctrl_cost_weight * env.dt * 2.0,
+                                                 rel=1e-12)
+    np.testing.assert_array_equal(O1[-1][env.obs_slices["previous_action"]], [1.0, -1.0])
+    for bad in ([np.nan, 0.0], [0.0, np.inf]):
+        with pytest.raises(ValueError, match="action must be finite"):
+            env.step(np.array(bad))
+    with pytest.raises(ValueError, match="action must have shape"):
+        env.step(np.zeros(3))
+
+
+def test_observation_holds_no_privileged_information():
+    """Before the first contact, tissue and bone cannot be sensed: two episodes that differ
+    only in the privileged parameters (thickness, material, fracture, friction) observe
+    exactly the same (same seed, so the same sensor noise), although the bone is 3 mm apart."""
+    env = BladeCutEnv(fidelity="fast")
+    press = np.array([[1.0, 0.5]] * 12)
+    thin = dict(FIXED, tissue_thickness=3.5e-3)
+    thick = dict(FIXED, tissue_thickness=6.5e-3, modulus_scale=1.3, G_c=650.0, tau_c=30e3,
+                 mu=0.4)
+    O1, _, I1 = _rollout(env, press, seed=4, options=thin)
+    O2, _, I2 = _rollout(env, press, seed=4, options=thick)
+    n_free = next(i for i, o in enumerate(O1) if o[env.obs_slices["contact"]][0] == 1.0)
+    assert n_free >= 4  # 1 mm above the surface at 0.2 mm per period
+    np.testing.assert_array_equal(O1[:n_free], O2[:n_free])
+    assert I1[0]["bone_depth"] != I2[0]["bone_depth"]
+    # the encoder depth counts from the first contact, not from the (unknown) surface
+    s = env.obs_slices["depth"]
+    j = n_free + 3
+    assert O1[j][s][0] == pytest.approx(I1[j]["blade_depth"] - I1[n_free]["blade_depth"],
+                                        abs=1e-15)
+    # the observed force is the noisy, tared sensor reading, the true force is in info only
+    f_obs = O1[j][env.obs_slices["force"]]
+    f_true = I1[j]["true_force"][[2, 1, 0]]
+    assert f_obs[0] < -1.0  # cutting: the tissue pushes the blade up
+    # (the difference is the noise, 6 sigma, plus the tool's inertia m_tool |a|: 0.082 kg at a
+    # few cm/s^2 in steady cutting, < 0.01 N; observed 0.02-0.05 N)
+    assert 0 < np.max(np.abs(f_obs - f_true)) < 6 * FIXED["force_noise"] + 0.01
+    assert len(O1[0]) == sum(env.observation_structure.values()) == env.observation_space.shape[0]
+
+
+def test_reward_terms_sum_to_the_reward():
+    env = BladeCutEnv(fidelity="fast", terminate_on_bone_contact=False)
+    O, R, I = _rollout(env, np.array([[1.0, 0.3]] * 30), seed=0,
+                       options=dict(FIXED, tissue_thickness=3e-3))
+    cut = np.array([i["cut_depth"] for i in I])
+    for k, (r, info) in enumerate(zip(R, I[1:]), start=1):
+        assert r == sum(info[t] for t in REWARD_TERMS)  # the same float sum: exact
+        a = np.clip([1.0, 0.3], -1, 1)
+        expect = {
+            "reward_progress": env.progress_weight * (cut[k] - cut[k - 1]),
+            "reward_bone_contact": -env.bone_contact_weight * info["bone_contact"],
+            "reward_bone_force": -env.bone_force_weight * info["bone_force"],
+            "reward_time": -env.time_weight * env.dt,
+            "reward_ctrl": -env.ctrl_cost_weight * env.dt * float(a @ a),
+        }
+        for t in REWARD_TERMS:  # (rounding of the products and differences: 1e-12)
+            assert info[t] == pytest.approx(expect[t], rel=1e-12, abs=1e-15), t
+    # the run covered every term: the full cut and some periods on the bone
+    assert sum(i["reward_progress"] for i in I[1:]) == pytest.approx(
+        env.progress_weight * 3e-3, rel=1e-9)
+    on_bone = [i for i in I[1:] if i["bone_contact"]]
+    assert len(on_bone) >= 5 and all(i["reward_bone_force"] < -1.0 for i in on_bone[1:])
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(fidelity="ultra"), "fidelity"),
+    (dict(frame_skip=0), "frame_skip"),
+    (dict(max_press_speed=0.1), "max_press_speed"),
+    (dict(max_slice_speed=0.0), "max_slice_speed"),
+    (dict(progress_weight=-1.0), "progress_weight"),
+    (dict(bone_force_weight="a lot"), "bone_force_weight"),
+    (dict(time_weight=np.nan), "time_weight"),
+    (dict(cut_through_margin=-1e-4), "cut_through_margin"),
+    (dict(withdraw_height=0.5e-3), "withdraw_height"),
+    (dict(slice_limit=0.0), "slice_limit"),
+    (dict(thickness_range=(2e-3, 5e-3)), "thickness_range"),   # < 8 h_cut of "fast"
+    (dict(thickness_range=(6e-3, 4e-3)), "thickness_range"),   # low > high
+    (dict(thickness_range=(3e-3, 0.05)), "thickness_range"),   # deeper than the blade
+    (dict(thickness_range=(3e-3,)), "thickness_range"),
+    (dict(modulus_scale_range=(0.0, 1.0)), "modulus_scale_range"),
+    (dict(mu_range=(-0.1, 0.3)), "mu_range"),
+    (dict(force_noise_range=(0.0, np.inf)), "force_noise_range"),
+    (dict(force_history=-1), "force_history"),
+    (dict(force_history=2.5), "force_history"),
+    (dict(model_cache_size=0), "model_cache_size"),
+    (dict(render_mode="video"), "render_mode"),
+    (dict(width=10), "width"),
+    (dict(camera="top"), "camera"),
+])
+def test_bad_constructor_arguments_name_the_argument(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        BladeCutEnv(**{"fidelity": "fast", **kwargs})
+
+
+@pytest.mark.parametrize("options, name", [
+    ({"thickness": 5e-3}, "options"),
+    ({"tissue_thickness": 1e-3}, "tissue_thickness"),
+    ({"G_c": -5.0}, "G_c"),
+    ({"force_noise": np.nan}, "force_noise"),
+])
+def test_bad_reset_options_name_the_option(options, name):
+    env = BladeCutEnv(fidelity="fast")
+    with pytest.raises(ValueError, match=name):
+        env.reset(seed=0, options=options)
+
+
+def test_vector_envs_agree_with_each_other():
+    """SyncVectorEnv, AsyncVectorEnv (2 processes) and SB3's SubprocVecEnv give the same
+    trajectories for the same seeds: nothing depends on the process. ("envs:BladeCut-v0":
+    SB3 starts its workers by forkserver, fresh interpreters that have not imported envs.)"""
+    def make():
+        return gym.make("envs:BladeCut-v0", fidelity="fast")
+
+    acts = np.stack([_actions(12, 0), _actions(12, 1)], axis=1)  # (steps, 2 envs, 2)
+    runs = []
+    for cls in (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv):
+        venv = cls([make, make])
+        obs, _ = venv.reset(seed=[10, 11])
+        O, R = [obs], []
+        for a in acts:
+            obs, r, _term, _trunc, info = venv.step(a.astype(np.float32))
+            O.append(obs)
+            R.append(r)
+        venv.close()
+        assert set(REWARD_TERMS) <= set(info)
+        runs.append((np.array(O), np.array(R)))
+    sb3 = SubprocVecEnv([make, make])
+    sb3.seed(10)  # seeds 10 and 11 at the next reset
+    O, R = [sb3.reset()], []
+    for a in acts:
+        obs, r, _done, _infos = sb3.step(a.astype(np.float32))
+        O.append(obs)
+        R.append(r)
+    sb3.close()
+    runs.append((np.array(O), np.array(R)))
+    assert runs[0][0].shape == (13, 2, 22)
+    for O, R in runs[1:]:
+        np.testing.assert_array_equal(O, runs[0][0])
+        np.testing.assert_array_equal(R, runs[0][1])
+    assert not np.array_equal(runs[0][0][:, 0], runs[0][0][:, 1])
+
+
+def test_pickle_round_trip_gives_the_same_environment():
+    acts = _actions(20, 3)
+    for env in (BladeCutEnv(fidelity="fast", progress_weight=500.0),
+                gym.make("BladeCut-v0", fidelity="fast", progress_weight=500.0)):
+        env.reset(seed=0)
+        env.step(np.ones(2))
+        copy = pickle.loads(pickle.dumps(env))
+        assert copy.unwrapped.progress_weight == 500.0
+        O1, R1, _ = _rollout(env, acts, seed=5)
+        O2, R2, _ = _rollout(copy, acts, seed=5)
+        np.testing.assert_array_equal(O1, O2)
+        np.testing.assert_array_equal(R1, R2)
+
+
+# ----------------------------------------------------------------------------- health
+def _fe_fails(env, monkeypatch):
+    def fail(*args, **kwargs):
+        raise ContactConvergenceError("forced by the test", state={})
+    monkeypatch.setattr(env._coupled.fe, "step", fail)
+
+
+def _mujoco_warns(env, monkeypatch):
+    monkeypatch.setattr(env._coupled.scene, "new_warnings", lambda: ["mjWARN_BADQACC"])
+
+
+@pytest.mark.parametrize("inject, reason", [(_fe_fails, "FE contact did not converge"),
+                                            (_mujoco_warns, "MuJoCo warning")])
+def test_unhealthy_simulation_ends_the_episode_with_a_flag(inject, reason, monkeypatch):
+    env = BladeCutEnv(fidelity="fast")
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, info = env.step(np.array([1.0, 0.0]))
+        assert not info["sim_failure"] and info["sim_failure_reason"] == ""
+    inject(env, monkeypatch)
+    obs, r, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
+    assert truncated and not terminated
+    assert info["sim_failure"] and reason in info["sim_failure_reason"]
+    assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    # the next reset starts a healthy episode
+    monkeypatch.undo()
+    env.reset(seed=0)
+    *_, truncated, info = env.step(np.array([1.0, 0.0]))
+    assert not truncated and not info["sim_failure"]
+
+
+@pytest.mark.parametrize("a_x", [0.0, 0.5])
+def test_blade_on_bone_is_stable_at_the_default_control_period(a_x):
+    """Default fidelity, 10 ms period: cut through 3 mm at full pressing speed onto the bone
+    and keep pressing (optionally slicing) for 40 periods. The z servo then stalls at
+    kv_z v_cmd = 50 N: no chatter, no overshoot, no energy growth."""
+    env = BladeCutEnv(fidelity="default", terminate_on_bone_contact=False)
+    assert env.dt == 0.01
+    env.reset(seed=0, options=dict(FIXED, tissue_thickness=3e-3))
+    I, stored = [], []
+    for _ in range(70):
+        *_, info = env.step(np.array([1.0, a_x]))
+        I.append(info)
+        stored.append(env._coupled.fe.energies.stored)
+    c = env._coupled
+    first = next(k for k, i in enumerate(I) if i["bone_contact"])
+    assert len(I) - first >= 45 and all(i["bone_contact"] for i in I[first:])
+    Fz = np.array([i["true_force"][2] for i in I[first:]])
+    kv_z, kv_x = env.servo_gain
+    stall = kv_z * env.max_press_speed
+    # landing: no overshoot beyond the stall force (backward Euler on the bone spring)
+    assert np.all(Fz < 0.0) and np.max(np.abs(Fz)) <= 1.001 * stall
+    # holding (from 10 periods after the landing): at rest the P velocity servo pushes
+    # exactly kv v_cmd (gravity compensated). The FE force reported at the period's end differs
+    # from the linearised reaction MuJoCo balanced by the tissue's relaxation over one period:
+    # observed 3.5e-4 N (pressing) to 1.5e-3 N (sliding, decaying), varying by < 7e-4 N
+    # between periods; chatter would swing by newtons
+    Fz_hold = Fz[10:]
+    np.testing.assert_allclose(Fz_hold, -stall, atol=2e-3)
+    assert np.max(np.abs(np.diff(Fz_hold))) < 1e-3
+    assert abs(c.scene.velocity[2]) < 1e-9
+    if a_x:  # sliding on the bone at the x servo's balance: F_x = -kv_x (v_cmd - v_x)
+        # observed: F_x varies by < 3e-4 N between periods and matches the servo balance to
+        # 3e-4 N; stick-slip chatter would swing by mu F_n ~ 15 N
+        Fx = np.array([i["true_force"][0] for i in I[-20:]])
+        assert np.max(np.abs(np.diff(Fx))) < 1e-3
+        v_x = c.scene.velocity[0]
+        assert Fx[-1] == pytest.approx(-kv_x * (a_x * env.max_slice_speed - v_x), abs=1e-3)
+        assert 0.0 < v_x < a_x * env.max_slice_speed
+    # no energy growth: after the landing transient (it peaks 5-8 periods after the touch when
+    # sliding) the FE's stored energy only relaxes (viscoelastic); 1e-6 for rounding
+    held = np.array(stored[first + 10:])
+    assert np.all(held <= held[0] * (1.0 + 1e-6))
+
+
+# ----------------------------------------------------------------------------- baselines
+@pytest.mark.parametrize("thickness", [3.2e-3, 5.0e-3, 7.8e-3])
+def test_oracle_never_touches_the_bone_and_cuts_through(thickness):
+    env = gym.make("BladeCut-v0", fidelity="fast")
+    oracle = OraclePolicy(env)
+    infos = _run(env, oracle, seed=int(thickness * 1e4), options={"tissue_thickness": thickness})
+    assert not any(i["bone_contact"] for i in infos)
+    last = infos[-1]
+    assert last["withdrawn"] and last["is_success"]
+    assert last["uncut_thickness"] <= env.unwrapped.cut_through_margin
+
+
+def test_plunge_touches_bone_only_in_tissue_thinner_than_nominal():
+    env = gym.make("BladeCut-v0", fidelity="fast")
+    plunge = PlungePolicy(env, nominal_thickness=5e-3)
+    thin = _run(env, plunge, seed=0, options={"tissue_thickness": 3.5e-3})
+    assert thin[-1]["bone_contact"] and thin[-1]["bone_contact_end"]
+    thick = _run(env, plunge, seed=0, options={"tissue_thickness": 7e-3})
+    assert not any(i["bone_contact"] for i in thick) and thick[-1]["withdrawn"]
+    # it stops at 5 - 0.5 mm on the encoder (zeroed up to one 0.2 mm period below the
+    # surface) and the crack runs ahead of the edge only near the bone: >= 2 mm left uncut
+    assert thick[-1]["uncut_thickness"] >= 2e-3
+
+
+def test_force_threshold_withdraws_on_touching_the_bone():
+    """With the episode kept going on bone contact, the controller sees the servo's stall
+    force on the bone (a rise of ~40 N over the cutting plateau) and withdraws at once."""
+    env = gym.make("BladeCut-v0", fidelity="fast", terminate_on_bone_contact=False)
+    pi = ForceThresholdPolicy(env)
+    infos = _run(env, pi, seed=1, options={"tissue_thickness": 4e-3})
+    assert infos[-1]["withdrawn"] and infos[-1]["uncut_thickness"] == 0.0
+    on_bone = [i for i in infos if i["bone_contact"]]
+    # touch, the stall period that trips the threshold, and the period of the reversal
+    assert 1 <= len(on_bone) <= 3
+    # the bone takes at most the servo's stall force kv_z v_cmd (the tissue carries the rest;
+    # 10 % for the landing, which the stability test shows does not overshoot)
+    u = env.unwrapped
+    assert max(i["bone_force"] for i in on_bone) <= 1.1 * u.servo_gain[0] * u.max_press_speed
+    # before the bone, the cutting-force fluctuations never tripped it: it cut all the way
+    assert not any(i["withdrawn"] for i in infos[:-1])
+
+
+def test_baselines_accept_batches_like_sb3_policies():
+    env = gym.make("BladeCut-v0", fidelity="fast")
+    obs, _ = env.reset(seed=0)
+    for pi in (PlungePolicy(env), ForceThresholdPolicy(env)):
+        a, state = pi.predict(obs, state="s", episode_start=np.array([True]))
+        assert a.shape == (2,) and a.dtype == np.float32 and state == "s"
+        assert env.action_space.contains(a)
+        batch, _ = pi.predict(np.stack([obs, obs]))
+        assert batch.shape == (2, 2)
+    with pytest.raises(ValueError, match="single observation"):
+        OraclePolicy(env).predict(np.stack([obs, obs]))
+    with pytest.raises(ValueError, match="force_history"):
+        ForceThresholdPolicy(gym.make("BladeCut-v0", fidelity="fast", force_history=0))
+
+
+@pytest.mark.parametrize("cls, kwargs, name", [
+    (PlungePolicy, dict(stop_margin=6e-3), "stop_margin"),      # more than the nominal 5 mm
+    (PlungePolicy, dict(speed=1.5), "speed"),
+    (ForceThresholdPolicy, dict(rise=0.0), "rise"),
+    (OraclePolicy, dict(tolerance=-1e-6), "tolerance"),
+])
+def test_baselines_bad_arguments_name_the_argument(cls, kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        cls(BladeCutEnv(fidelity="fast"), **kwargs)
+
+
+# ----------------------------------------------------------------------------- random
+def _random_episodes(fidelity: str, episodes: int, max_steps: int, seed0: int) -> None:
+    """Random actions: finite observations inside the space, finite rewards, bounded forces,
+    no exception; an unhealthy simulation (FE contact non-convergence happens when the blade
+    re-enters a cut) must end its episode as a flagged truncation."""
+    env = gym.make("BladeCut-v0", fidelity=fidelity, max_episode_steps=max_steps)
+    u = env.unwrapped
+    f_lim = u._coupled.scene.force_limit  # (F_z, F_x) of the servos, N
+    env.action_space.seed(seed0)
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed0 + ep)
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(env.action_space.sample())
+            done = term or trunc
+            assert np.all(np.isfinite(obs)) and np.isfinite(r)
+            assert env.observation_space.contains(obs)
+            # the servos push at most F_lim; the coupling's landing transient stays below
+            # 2.1 F_lim even at 50 mm/s (docs/coupling.md) and the press speed here is 20 mm/s
+            F = info["true_force"]
+            assert abs(F[2]) <= 1.5 * f_lim[0] and abs(F[0]) <= 1.5 * f_lim[1]
+        if info["sim_failure"]:
+            assert trunc and info["sim_failure_reason"]
+
+
+@pytest.mark.parametrize("fidelity", ["fast", "default"])
+def test_random_actions_few_episodes(fidelity):
+    _random_episodes(fidelity, episodes=2, max_steps=150, seed0=100)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("chunk", range(4))
+@pytest.mark.parametrize("fidelity", ["fast", "default", "accurate"])
+def test_random_actions_200_episodes(fidelity, chunk):
+    """200 episodes per fidelity (4 chunks of 50 for the workers), 200 steps (2 s) each."""
+    _random_episodes(fidelity, episodes=50, max_steps=200, seed0=1000 + 50 * chunk)
+
+
+# ----------------------------------------------------------------------------- rendering
+def test_rgb_array_frame_shows_the_scene_and_the_stressed_section():
+    env = BladeCutEnv(fidelity="fast", render_mode="rgb_array", width=400, height=240)
+    env.reset(seed=0, options=FIXED)
+    f0 = env.render()
+    assert f0.shape == (240, 400, 3) and f0.dtype == np.uint8
+    for _ in range(20):  # 2 mm into the tissue
+        env.step(np.array([1.0, 0.0]))
+    f1 = env.render()
+    left, right = slice(0, 200), slice(200, 400)
+    assert np.mean(f0[:, left] != f1[:, left]) > 0.01  # the blade moved in the MuJoCo view
+    # the section: stress colours (viridis above ~0.2: blue to green) appear in the tissue
+    # under the loaded blade; the unloaded tissue is uniformly dark purple (viridis 0), and
+    # the colour bar, the same in both frames, cancels in the difference
+    def stressed(f):
+        r, g, b = (f[:, right, k].astype(int) for k in range(3))
+        return int(np.sum((g > 60) & (b > 60) & (r < 110)))
+    assert stressed(f1) > stressed(f0) + 50
+    env.close()
+
+
+def test_human_mode_draws_into_a_window():
+    env = BladeCutEnv(fidelity="fast", render_mode="human", width=200, height=120)
+    env.reset(seed=0)
+    assert env.render() is None
+    env.step(np.array([1.0, 0.0]))
+    assert env._window.get_size() == (200, 120)
+    env.close()
+    assert env._window is None
+
+
+def test_record_script_writes_a_gif(tmp_path):
+    from PIL import Image
+
+    from envs.record_episode import main
+
+    out = tmp_path / "ep.gif"
+    assert main(["--out", str(out), "--max-frames", "4", "--width", "200", "--height",
+                 "120"]) == 0
+    im = Image.open(out)
+    assert im.n_frames == 4 and im.size == (200, 120)
