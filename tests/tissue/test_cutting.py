@@ -217,7 +217,8 @@ def test_blade_off_the_cut_plane_and_foreign_mesh_raise():
 @pytest.mark.xfail(strict=True, reason=(
     "the faces' Coulomb friction picks different stick-slip solutions of a step depending on "
     "the iteration path: 10.77 / 10.20 / 10.34 N before the compiled contact driver, "
-    "10.7 / 9.91 / 11.02 N with it (h/2 vs h/4: 10%); docs/cutting.md section 7"))
+    "10.7 / 9.91 / 11.02 N with it (h/2 vs h/4: 10%), 9.78 / 9.80 / 13.44 N at half the "
+    "substep with 6 deferred releases on the finest mesh; docs/cutting.md section 7"))
 def test_mesh_objective_cutting_force_and_its_energy_consistency():
     # issue floor: the mean cutting force over a depth window at element sizes h, h/2, h/4 at
     # the cut: the two finest within 5%, and the mean force consistent with the dissipation
