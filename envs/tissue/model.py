@@ -653,11 +653,12 @@ class TissueModel:
         if cfg.substep_travel > 0.0 and cfg.blade is not None and pose is not None:
             pn = np.asarray(pose, dtype=float).reshape(-1)
             if pn.shape == (2,) and np.all(np.isfinite(pn)):
-                # a step whose edge crosses the bone surface is split where it crosses: the
-                # stiff first touch then falls on a step boundary, where the energy account of
-                # a touching node is exact (a touch inside a step is interpolated)
+                # a step whose edge crosses the bone surface (down or up) is split where it
+                # crosses: the stiff touch or release then falls on a step boundary, where the
+                # energy account of the node is exact (inside a step it is interpolated)
                 z0, z1, tt = float(self._blade[1]), float(pn[1]), cfg.tissue_thickness
-                if z0 < tt * (1.0 - 1e-6) and z1 > tt * (1.0 + 1e-6) and prescribed is None:
+                lo, hi = tt * (1.0 - 1e-6), tt * (1.0 + 1e-6)
+                if ((z0 < lo and z1 > hi) or (z0 > hi and z1 < lo)) and prescribed is None:
                     s_ = (tt - z0) / (z1 - z0)
                     mid = self._blade[:2] + s_ * (pn - self._blade[:2])
                     first = self.step(dtf * s_, mid, velocity)
