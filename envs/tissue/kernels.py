@@ -518,7 +518,7 @@ def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap
 
 @njit(cache=True)
 def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux_old, ux_new,
-               b_old, b_new, V, NR, r, n_nodes):
+               b_old, b_new, V, NR, r, n_nodes, spring_fric):
     """Work of the blade on the body over one step, J/m: trapezoid of each node's contact force
     on the blade travel, restricted to the part of the step in contact for nodes that touch or
     leave during it (touching: until it touches, the node follows its contact-free path, so the
@@ -528,7 +528,12 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
 
     prev_nodes / f_prev (k, 3) and cur_nodes / f_cur (m, 3): contact nodes and their forces on
     the body (y, z, x) at the start and end of the step; u_old / u_new in-plane displacements,
-    u_free the contact-free prediction of the step;
+    u_free the contact-free prediction of the step; spring_fric (N,): for a node in contact
+    at both ends, the change of its penalty-spring energy plus its friction dissipation in the
+    step (the work of the contact law on the relative motion, exact for the return mapping), so
+    that its blade work is that plus the trapezoid of its force on the node's own displacement
+    (exact for the linear body even when the friction force reverses inside the step, where a
+    trapezoid on the blade travel is not);
     b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing).
     Returns (work, friction dissipated by the nodes that left contact), J/m."""
     fric = 0.0
@@ -540,13 +545,19 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
         slot[prev_nodes[i]] = i
     seen = np.zeros(prev_nodes.shape[0], dtype=np.bool_)
     w = 0.0
+    held = db0 == 0.0 and db1 == 0.0 and db2 == 0.0  # a held blade does no work, exactly
     for j in range(cur_nodes.shape[0]):
         k = cur_nodes[j]
         fj = f_cur[j, 0] * db0 + f_cur[j, 1] * db1 + f_cur[j, 2] * db2
         i = slot[k]
         if i >= 0:
             seen[i] = True
-            w += 0.5 * (fj + f_prev[i, 0] * db0 + f_prev[i, 1] * db1 + f_prev[i, 2] * db2)
+            d0 = u_new[2 * k] - u_old[2 * k]
+            d1 = u_new[2 * k + 1] - u_old[2 * k + 1]
+            d2 = ux_new[k] - ux_old[k]
+            if not held:
+                w += 0.5 * ((f_cur[j, 0] + f_prev[i, 0]) * d0 + (f_cur[j, 1] + f_prev[i, 1]) * d1
+                            + (f_cur[j, 2] + f_prev[i, 2]) * d2) + spring_fric[k]
         else:
             g0 = _sd(X[k, 0] + u_old[2 * k] - b_old[0], X[k, 1] + u_old[2 * k + 1] - b_old[1],
                      V, NR, r)[0]
@@ -764,24 +775,26 @@ def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, ha
 
 @njit(cache=True)
 def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_free, u_ap_old,
-                    u_ap, b_old, b_new, anchor_old, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
-                    V, NR, r, has_ap):
+                    u_ap, b_old, b_new, anchor_old, fc_ip_old, fc_ap_old, ft_prev, pen_prev,
+                    bone_node, trib, V, NR, r, has_ap):
     """Book-keeping of a converged contact step for the solved nodes ``S`` (m,) (empty: none).
 
     act (m,) in contact; f (m, 3) forces on the body (y, z, x), N/m; pen (m,) penalty energy,
     J/m; ft (m,) |f_T|, N/m; slide (m,) anchor slide, m; anc_S (m, 3) new anchors. The previous
     step's state: u_ip_old / u_ap_old, b_old, anchor_old (N, 3) (NaN: not in contact),
-    fc_ip_old / fc_ap_old, ft_prev (N,). u_ip / u_ap / b_new: the new state; u_ip_free: the
-    step's contact-free in-plane prediction.
+    fc_ip_old / fc_ap_old, ft_prev (N,), pen_prev (N,) penalty energy per node. u_ip / u_ap /
+    b_new: the new state; u_ip_free: the step's contact-free in-plane prediction.
 
     Returns (f_ip, f_ap nodal contact force vectors, new anchors (N, 3), |f_T| (N,), f_tissue (3,),
     f_bone (3,), moment (3,) (x, y, z), contact length m, contact nodes, bone contact, penalty
-    energy J/m, friction work J/m, blade work J/m)."""
+    energy J/m, friction work J/m, blade work J/m, penalty energy per node (N,) J/m)."""
     N = anchor_old.shape[0]
     f_ip = np.zeros(u_ip.shape[0])
     f_ap = np.zeros(u_ap.shape[0])
     new_anchor = np.full((N, 3), np.nan)
     ft_new = np.zeros(N)
+    pen_new = np.zeros(N)
+    spring_fric = np.zeros(N)
     f_t, f_b, mom, length, n_c, bone = contact_summary(S, act, f, X, u_ip, u_ap, b_new,
                                                        bone_node, trib, f_ip, f_ap, has_ap)
     pen_e = 0.0
@@ -790,10 +803,14 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
         for i in range(S.shape[0]):
             pen_e += pen[i]
             # trapezoid in time of |f_T| over the slide (consistent with the blade work)
-            fric += 0.5 * (ft_prev[S[i]] + ft[i]) * slide[i]
+            d_fric = 0.5 * (ft_prev[S[i]] + ft[i]) * slide[i]
+            fric += d_fric
             if act[i]:
                 k = S[i]
                 ft_new[k] = ft[i]
+                pen_new[k] = pen[i]
+                if not np.isnan(anchor_old[k, 0]):
+                    spring_fric[k] = pen[i] - pen_prev[k] + d_fric
                 for a in range(3):
                     new_anchor[k, a] = anc_S[i, a]
     n_prev = 0
@@ -828,20 +845,22 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
                 ic += 1
         if has_ap:
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N)
+                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N, spring_fric)
         else:
             zx = np.zeros(N)
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 zx, zx, b_old, b_new, V, NR, r, N)
+                                 zx, zx, b_old, b_new, V, NR, r, N, spring_fric)
         fric += lost
-    return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w)
+    return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w,
+            pen_new)
 
 
 @njit(cache=True)
 def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap,
                   cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old,
                   fc_ap_old, ft_prev, kn, kt, bone_node, trib, V, NR, r, mu, tol, max_iter,
-                  has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f, Wf_prev, pin_slots, pin_Sinv):
+                  has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f, Wf_prev, pin_slots, pin_Sinv,
+                  pen_prev):
     """The contact phase of a step in one compiled call: for the selected candidates (``sel``
     (k,) over ``cand``, from :func:`contact_select`) :func:`contact_set`, :func:`contact_gather`,
     :func:`contact_solve` and :func:`contact_scatter`, enlarging the set while other candidates
@@ -946,13 +965,13 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
     if status == 0:
         acc = contact_account(S, act, f, pen, ftm, slide, anc_new, X, u_ip_old, u_ip_c, u_ip,
                               u_ap_old, u_ap_c, blade_old, blade_new, anchor, fc_ip_old, fc_ap_old,
-                              ft_prev, bone_node, trib, V, NR, r, has_ap)
+                              ft_prev, pen_prev, bone_node, trib, V, NR, r, has_ap)
     else:
         e = np.zeros(0, dtype=np.int64)
         acc = contact_account(e, np.zeros(0, dtype=np.bool_), np.zeros((0, 3)), m0, m0, m0,
                               np.zeros((0, 3)), X, u_ip_old, u_ip, u_ip, u_ap_old, u_ap, blade_old,
-                              blade_new, anchor, fc_ip_old, fc_ap_old, ft_prev, bone_node, trib,
-                              V, NR, r, has_ap)
+                              blade_new, anchor, fc_ip_old, fc_ap_old, ft_prev, pen_prev,
+                              bone_node, trib, V, NR, r, has_ap)
     return (status, attempt, sel, S, u_ip_c, u_ap_c, acc, it, jinv_out, W_prev, W_nodes, Wf_f,
             Wf_prev, u, f, gap, rn, lam)
 

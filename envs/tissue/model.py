@@ -509,6 +509,7 @@ class TissueModel:
         self._blade = np.array([pose[0], pose[1], 0.0])  # (y, z, x)
         self._anchor = np.full((self.n_nodes, 3), np.nan)
         self._ft_prev = np.zeros(self.n_nodes)
+        self._pen_prev = np.zeros(self.n_nodes)  # penalty-spring energy per contact node, J/m
         self._time = 0.0
         self._E = dict(external_work=0.0, viscous=0.0, friction=0.0, removed=0.0, penalty=0.0,
                        stored=0.0, fracture=0.0)
@@ -546,6 +547,7 @@ class TissueModel:
         arrays["blade"] = self._blade.copy()
         arrays["anchor"] = self._anchor.copy()
         arrays["ft_prev"] = self._ft_prev.copy()
+        arrays["pen_prev"] = self._pen_prev.copy()
         arrays["f_tissue_prev"] = self._f_tissue_prev.copy()
         # contact iteration start (a solver cache, kept so that a restored run repeats bit-for-bit)
         arrays["jinv"] = None if self._jinv is None else self._jinv.copy()
@@ -578,6 +580,7 @@ class TissueModel:
         self._blade = state.arrays["blade"].copy()
         self._anchor = state.arrays["anchor"].copy()
         self._ft_prev = state.arrays["ft_prev"].copy()
+        self._pen_prev = state.arrays["pen_prev"].copy()
         self._f_tissue_prev = state.arrays["f_tissue_prev"].copy()
         j = state.arrays["jinv"]
         self._jinv = None if j is None else j.copy()
@@ -901,7 +904,7 @@ class TissueModel:
                 self._anchor, self._blade, blade_new, ip.f_c, ap.f_c, self._ft_prev, self._kn,
                 self._kt, self._bone_node, self._trib, self._verts, self._nr, self._r,
                 cfg.blade.mu, tol, max_iter, has_ap, fac.W_nodes, fac.W_S,
-                self._jinv_nodes, jinv, fac.Wf_f, fac.Wf, pin_slots, pin_Sinv)
+                self._jinv_nodes, jinv, fac.Wf_f, fac.Wf, pin_slots, pin_Sinv, self._pen_prev)
             if status == 1:  # compliance columns missing for some node of S
                 self._ensure_cols(fac, S)
         if status == 2:
@@ -1003,7 +1006,7 @@ class TissueModel:
         pen_energy, fric_work, w_blade, iters = 0.0, 0.0, 0.0, 0
         if cfg.blade is not None:
             ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
-              bone_contact, pen_energy, fric_work, w_blade), iters, u_ip_new,
+              bone_contact, pen_energy, fric_work, w_blade, pen_new), iters, u_ip_new,
              u_ap_new, lam) = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt, pins)
         else:
             f_ip = np.zeros(self.n_ip)
@@ -1012,6 +1015,7 @@ class TissueModel:
             contact_len, n_contact, bone_contact = 0.0, 0, False
             new_anchor = self._anchor
             ft_new = self._ft_prev
+            pen_new = self._pen_prev
         # rigid foundation: a stiff obstacle at z = tissue_thickness
         fo = 0.0
         if cfg.blade is not None and not cfg.has_bone:
@@ -1084,6 +1088,7 @@ class TissueModel:
         self._blade = blade_new
         self._anchor = new_anchor
         self._ft_prev = ft_new
+        self._pen_prev = pen_new
         if lam is not None:  # pin forces of the uncut plane
             self._pin_force[:] = 0.0
             self._pin_force[pins[0]] = lam[:, 0]

@@ -214,7 +214,7 @@ def test_blade_off_the_cut_plane_and_foreign_mesh_raise():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "the faces' Coulomb friction picks different stick-slip solutions of a step depending on "
     "the iteration path: 10.77 / 10.20 / 10.34 N before the compiled contact driver, "
     "10.7 / 9.91 / 11.02 N with it (h/2 vs h/4: 10%), 9.78 / 9.80 / 13.44 N at half the "
