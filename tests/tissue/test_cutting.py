@@ -239,3 +239,34 @@ def test_mesh_objective_cutting_force_and_its_energy_consistency():
                          for k in ("fracture", "friction", "viscous", "removed", "stored"))
         assert mean * (hi - lo) == pytest.approx(dissipated, rel=0.05)
     assert abs(means[1] - means[2]) <= 0.05 * means[2]
+
+
+@pytest.mark.slow
+def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(capsys):
+    # 100 random 0.6 s trajectories on the fast preset: pressing speed up to 5 cm/s with 30%
+    # withdrawal steps (re-entry into the cut), slicing back and forth at up to 5 cm/s, driven up
+    # to 20 um into 15 GPa bone at full speed. No exception, finite forces, |F| below 5 kN
+    # (20 um into the bone is a 1.7 kN stall). Energy residual: the touches and releases of
+    # face nodes inside steps are interpolated; measured median 0.34%, 95th percentile 3.7%,
+    # worst 8.3% of the work, so: median < 1%, every trajectory < 10%. Worst case printed.
+    rng = np.random.default_rng(11)
+    model = TissueModel(cutting_config("fast"))
+    tt = model.config.tissue_thickness
+    rel = []
+    for i in range(100):
+        model.reset()
+        z = -2e-5
+        for _ in range(60):
+            vz = rng.uniform(-0.05, 0.05) if rng.random() < 0.3 else rng.uniform(0.0, 0.05)
+            vx = rng.uniform(-0.05, 0.05)
+            z = float(np.clip(z + vz * 0.01, -1e-3, tt + 2e-5))
+            r = model.step(0.01, (Y, z), (vx, 0.0, vz))
+            assert np.all(np.isfinite(r.force)) and np.abs(r.force).max() < 5e3
+        e = model.energies
+        rel.append(abs(e.balance_error) / e.external_work)
+    rel = np.array(rel)
+    with capsys.disabled():
+        print(f"\nenergy residual: median {100 * np.median(rel):.2f}%, worst {100 * rel.max():.2f}% "
+              f"of the work (trajectory {int(rel.argmax())})")
+    assert np.median(rel) < 0.01
+    assert rel.max() < 0.10
