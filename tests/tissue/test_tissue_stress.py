@@ -62,9 +62,8 @@ def test_random_trajectories_stay_finite_bounded_and_balanced(kind):
     # Single press-slide-hold histories hold the balance to < 1e-3 (test_tissue_model); each fast
     # withdrawal or re-entry while slicing at up to 5 cm/s (release / first touch inside a
     # substep, integrated approximately) leaves a fraction of a percent of the work, and these
-    # ~120 events add up to 1.7% (punch) and 4.2% (wedge, whose one or two contact nodes make
-    # every event large) here: tolerances 2.5% and 6%.
-    assert abs(e.balance_error) < (0.025 if kind == "punch" else 0.06) * e.external_work
+    # ~120 events add up to 0.75% (punch) and 0.75% (wedge) here: tolerance 1.5%.
+    assert abs(e.balance_error) < 0.015 * e.external_work
 
 
 def test_nearly_incompressible_tissue_press_slide():
