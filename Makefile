@@ -5,7 +5,7 @@ PY      = $(VENV)/bin/python
 PIP     = $(PY) -m pip
 TORCH   = torch==2.13.0
 
-.PHONY: setup run test test-slow test-all bench clean
+.PHONY: setup run stage1 test test-slow test-all bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,8 +17,16 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-# Main job: the Stage I analysis (Tresca maps and summary table) until training lands.
+# Main job: quick PPO training on BladeCut-v0, then the evaluation report against the scripted
+# baselines on the 100-scenario test set (docs/training.md); a new run replaces the last one.
+RUN ?= out/runs/quick
 run: setup
+	rm -rf $(RUN)
+	$(PY) -m training.train --config training/configs/quick.yaml --out $(RUN)
+	$(PY) -m training.evaluate --run $(RUN)
+
+# The Stage I analysis (Tresca maps and summary table), the main job before training.
+stage1: setup
 	$(PY) -m analytics stage1 --out out/stage1
 
 test: setup

@@ -1,0 +1,296 @@
+"""Training and evaluation (training/): configuration checks, scenario sets, statistics, the
+baselines on a few test scenarios, and a tiny end-to-end run (a few hundred PPO steps, then the
+evaluation report on a handful of episodes), resume, and the errors for bad input.
+
+The default run takes about 40 s serial; the longer baseline evaluation is marked ``slow``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from training.config import load_config, parse_config, save_config
+from training.evaluate import controller_metrics, main as evaluate_main, run_controllers
+from training.rollout import load_policy, make_env
+from training.scenarios import (TEST_SEED, VALIDATION_SEED, ScenarioCycle, parameter_ranges,
+                                scenario_set)
+from training.stats import bootstrap_ci, iqm, stratified_bootstrap_ci, summarize
+from training.train import main as train_main, resume_point, train
+
+CONFIGS = Path(__file__).resolve().parents[1] / "training" / "configs"
+
+#: a configuration small enough for a test: 256 steps, 2 validation and 3 test scenarios
+TINY = {"BladeCut-v0": {
+    "env_kwargs": {"fidelity": "fast"}, "max_episode_steps": 60, "n_envs": 1,
+    "vec_env": "dummy", "policy_kwargs": {"net_arch": [16, 16]}, "n_timesteps": 256,
+    "n_steps": 64, "batch_size": 32, "n_epochs": 2, "validation": {"freq": 128, "scenarios": 2},
+    "checkpoint_freq": 128, "test": {"scenarios": 3, "workers": 1}}}
+
+
+def _tiny(**changes) -> dict:
+    body = {**TINY["BladeCut-v0"], **changes}
+    return {"BladeCut-v0": body}
+
+
+# ---------------------------------------------------------------------------- configuration
+@pytest.mark.parametrize("name", ["quick", "full"])
+def test_shipped_configs_load_and_round_trip(name, tmp_path):
+    c = load_config(CONFIGS / f"{name}.yaml")
+    assert c.env_kwargs["fidelity"] in ("fast", "default", "accurate")
+    assert c.test_scenarios >= 100
+    save_config(c, tmp_path / "config.yaml")
+    again = load_config(tmp_path / "config.yaml")
+    assert again.to_yaml_dict() == c.to_yaml_dict()
+
+
+def test_full_config_has_three_seeds():
+    assert len(load_config(CONFIGS / "full.yaml").seeds) >= 3
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"BladeCut-v0": {**TINY["BladeCut-v0"], "learnin_rate": 1e-3}}, "learnin_rate"),
+    (_tiny(env_kwargs={"fidelty": "fast"}), "fidelty"),
+    (_tiny(env_kwargs={"fidelity": "fast", "render_mode": "human"}), "render_mode"),
+    (_tiny(env_kwargs={"thickness_range": [8e-3, 3e-3]}), "thickness_range"),
+    (_tiny(normalize={"norm_obs": True, "clip": 5}), "clip"),
+    (_tiny(policy_kwargs={"net_arch": [16], "activation": "tanh"}), "activation"),
+    (_tiny(policy_kwargs={"activation_fn": "sigmoid"}), "activation_fn"),
+    (_tiny(policy_kwargs={"net_arch": {"pi": [8]}}), "vf"),
+    (_tiny(validation={"freq": 100, "episodes": 3}), "episodes"),
+    (_tiny(n_envs=0), "n_envs"),
+    (_tiny(gamma=1.5), "gamma"),
+    (_tiny(learning_rate="fast"), "learning_rate"),
+    (_tiny(learning_rate="lin_x"), "learning_rate"),
+    (_tiny(batch_size=48), "batch_size"),
+    (_tiny(vec_env="async"), "vec_env"),
+    (_tiny(seeds=[0, 0]), "seeds"),
+    (_tiny(policy="CnnPolicy"), "policy"),
+    ({"BladeCut-v0": {k: v for k, v in TINY["BladeCut-v0"].items() if k != "n_timesteps"}},
+     "n_timesteps"),
+    ({"HalfCheetah-v5": TINY["BladeCut-v0"]}, "BladeCut-v0"),
+    ([1, 2], "mapping"),
+])
+def test_bad_configs_name_the_problem(data, message):
+    with pytest.raises(ValueError, match=message):
+        parse_config(data, "tiny")
+
+
+def test_config_reads_yaml_numbers_written_as_text():
+    c = parse_config(_tiny(n_timesteps="1e3", learning_rate="3e-4", clip_range="lin_0.2"))
+    assert c.n_timesteps == 1000 and c.ppo["learning_rate"] == 3e-4
+    assert c.sb3_ppo_kwargs()["clip_range"](0.5) == pytest.approx(0.1)
+
+
+def test_config_file_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nothere.yaml"):
+        load_config(tmp_path / "nothere.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("BladeCut-v0: {n_envs: [1,\n")
+    with pytest.raises(ValueError, match="not valid YAML"):
+        load_config(bad)
+
+
+# ---------------------------------------------------------------------------- scenarios, stats
+def test_scenario_sets_are_fixed_cover_the_range_and_are_disjoint():
+    kw = {"thickness_range": [3e-3, 8e-3]}
+    test = scenario_set("test", 100, kw)
+    val = scenario_set("validation", 20, kw)
+    assert [s.options for s in test] == [s.options for s in scenario_set("test", 100, kw)]
+    th = np.array([s.thickness for s in test])
+    assert th[0] == 3e-3 and th[-1] == 8e-3 and np.all(np.diff(th) > 0)
+    ranges = parameter_ranges(kw)
+    for name, (lo, hi) in ranges.items():
+        v = np.array([s.options[name] for s in test])
+        assert lo <= v.min() and v.max() <= hi
+        assert v.max() - v.min() > 0.9 * (hi - lo)  # stratified: spans the range
+    assert {s.seed for s in test}.isdisjoint({s.seed for s in val})
+    assert test[0].seed == TEST_SEED and val[0].seed == VALIDATION_SEED
+    assert not {s.thickness for s in val} & set(th)
+    with pytest.raises(ValueError, match="kind"):
+        scenario_set("train", 3, kw)
+    with pytest.raises(ValueError, match="n "):
+        scenario_set("test", 0, kw)
+
+
+def test_scenario_cycle_runs_the_set_in_order_and_restarts():
+    config = parse_config(TINY)
+    scen = scenario_set("validation", 2, config.env_kwargs)
+    env = ScenarioCycle(make_env(config), scen)
+    got = [env.reset(seed=123)[1]["tissue_thickness"] for _ in range(3)]
+    assert got == [scen[0].thickness, scen[1].thickness, scen[0].thickness]
+    env.restart()
+    assert env.reset()[1]["tissue_thickness"] == scen[0].thickness
+    env.close()
+
+
+def test_statistics():
+    x = np.arange(1.0, 9.0)  # IQM of 1..8: mean of 3..6
+    assert iqm(x) == pytest.approx(4.5)
+    lo, hi = bootstrap_ci(x)
+    assert lo < x.mean() < hi
+    assert bootstrap_ci(np.full(10, 2.0)) == (2.0, 2.0)
+    s = summarize([1.0, 3.0])
+    assert s["mean"] == 2.0 and s["std"] == pytest.approx(math.sqrt(2)) and s["n"] == 2
+    scores = np.array([[0.0, 1.0, 1.0, 1.0], [1.0, 1.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]])
+    lo, hi = stratified_bootstrap_ci(scores, "mean")
+    assert lo <= scores.mean() <= hi
+    assert stratified_bootstrap_ci(np.ones((3, 5))) == (1.0, 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        summarize([1.0, np.nan])
+    with pytest.raises(ValueError, match="aggregate"):
+        stratified_bootstrap_ci(scores, "median")
+
+
+# ---------------------------------------------------------------------------- baselines
+def test_baselines_on_a_thin_and_a_thick_scenario():
+    config = parse_config(TINY).with_changes(max_episode_steps=300)
+    scen = scenario_set("test", 2, config.env_kwargs)  # 3 mm and 8 mm
+    rec = run_controllers(config, {"oracle": "oracle", "plunge": "plunge"}, scen)
+    oracle, plunge = rec["oracle"], rec["plunge"]
+    assert [r.scenario for r in oracle] == [0, 1]
+    assert all(not r.bone_touched and r.cut_yield > 0.95 and r.end == "withdrawn" for r in oracle)
+    # the 5 mm nominal plunge hits the 3 mm tissue's bone and leaves the 8 mm one uncut
+    assert plunge[0].bone_touched and plunge[0].peak_bone_force > 0
+    assert not plunge[1].bone_touched and plunge[1].cut_yield < 0.7
+    for r in oracle + plunge:
+        assert r.blade_work > 0 and r.duration == pytest.approx(r.steps * 0.01)
+        assert r.depth.shape == r.force_z.shape == r.bone_force.shape == (r.steps + 1,)
+    m = controller_metrics(oracle)
+    assert m["bone_touched"]["mean"] == 0.0 and m["severity_given_contact"] is None
+
+
+@pytest.mark.slow
+def test_baselines_on_the_test_set():
+    config = load_config(CONFIGS / "quick.yaml")
+    scen = scenario_set("test", 20, config.env_kwargs)
+    rec = run_controllers(config, {"oracle": "oracle", "threshold": "threshold"}, scen, 2)
+    oracle, threshold = controller_metrics(rec["oracle"]), controller_metrics(rec["threshold"])
+    assert oracle["bone_touched"]["mean"] == 0.0 and oracle["cut_yield"]["mean"] > 0.95
+    assert threshold["cut_yield"]["mean"] > 0.95  # it finds the bone by touching it
+
+
+# ---------------------------------------------------------------------------- end to end
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A tiny trained run folder and its evaluation report (module-wide: it takes ~20 s)."""
+    base = tmp_path_factory.mktemp("tiny")
+    cfg = base / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    run = base / "run"
+    assert train_main(["--config", str(cfg), "--out", str(run), "--no-progress-bar"]) == 0
+    assert evaluate_main(["--run", str(run), "--out", str(run / "report")]) == 0
+    return run
+
+
+def test_tiny_run_writes_the_run_folder(tiny_run):
+    seed = tiny_run / "seed_0"
+    for f in ("model.zip", "vecnormalize.pkl", "best/best_model.zip", "best/vecnormalize.pkl",
+              "eval/evaluations.npz", "checkpoints/ppo_256_steps.zip",
+              "checkpoints/ppo_vecnormalize_256_steps.pkl", "monitor/0.monitor.csv"):
+        assert (seed / f).is_file(), f
+    assert any((seed / "tb").rglob("events.out.tfevents*"))
+    saved = load_config(tiny_run / "config.yaml")
+    assert saved.n_timesteps == 256 and saved.env_kwargs["force_history"] == 4
+    versions = json.loads((tiny_run / "versions.json").read_text())
+    assert {"python", "torch", "stable-baselines3", "gymnasium", "mujoco"} <= set(versions)
+    with np.load(seed / "eval" / "evaluations.npz") as e:
+        assert e["results"].shape == (2, 2)  # 2 evaluations x 2 validation scenarios
+
+
+def test_tiny_run_report(tiny_run):
+    rep = tiny_run / "report"
+    for f in ("report.html", "metrics.json", "summary.txt", "figures/learning_curve.png",
+              "figures/thickness.png", "figures/traces.png", "figures/frame.png"):
+        assert (rep / f).is_file() and (rep / f).stat().st_size > 0, f
+    data = json.loads((rep / "metrics.json").read_text())
+    assert set(data["controllers"]) == {"ppo", "plunge", "threshold", "oracle"}
+    assert data["evaluation"]["deterministic"] and data["evaluation"]["test_scenarios"] == 3
+    for m in data["controllers"].values():
+        for key, (lo, hi) in {"cut_yield": (0, 1), "bone_touched": (0, 1),
+                              "peak_bone_force": (0, 1e4), "duration": (0.01, 0.6),
+                              "blade_work": (-1, 10)}.items():
+            s = m[key]
+            assert s["n"] == 3
+            for v in (s["mean"], s["std"], *s["ci"]):
+                assert math.isfinite(v)
+            assert lo <= s["min"] <= s["ci"][0] <= s["mean"] <= s["ci"][1] <= s["max"] <= hi
+    assert len(data["episodes"]) == 12
+    html = (rep / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 4
+    text = (rep / "summary.txt").read_text()
+    assert "Goal" in text and "Where ppo fails" in text
+
+
+def test_resume_continues_from_the_final_model(tiny_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("report"))
+    config = load_config(run / "config.yaml")
+    with pytest.raises(ValueError, match="already holds a run"):
+        train(config, run, progress_bar=False)
+    with pytest.raises(ValueError, match="n_envs"):
+        train(config.with_changes(n_envs=2), run, resume=True, progress_bar=False)
+    assert resume_point(run / "seed_0")[0] == run / "seed_0" / "model.zip"
+    (model,) = train(config.with_changes(n_timesteps=320), run, resume=True,
+                     progress_bar=False)
+    from stable_baselines3 import PPO
+
+    assert PPO.load(model, device="cpu").num_timesteps == 320  # one more rollout of 64
+    assert load_config(run / "config.yaml").n_timesteps == 320
+
+
+def test_incompatible_and_missing_models(tiny_run, tmp_path):
+    config = parse_config(TINY)
+    seed = tiny_run / "seed_0"
+    other = make_env(config.with_changes(env_kwargs={**config.env_kwargs, "force_history": 2}))
+    with pytest.raises(ValueError, match="observation space"):
+        load_policy(seed / "model.zip", seed / "vecnormalize.pkl", other)
+    env = make_env(config)
+    with pytest.raises(FileNotFoundError, match="missing.zip"):
+        load_policy(tmp_path / "missing.zip", None, env)
+    junk = tmp_path / "junk.zip"
+    junk.write_text("not a model")
+    with pytest.raises(ValueError, match="not a stable-baselines3 PPO model"):
+        load_policy(junk, None, env)
+    act = load_policy(seed / "model.zip", seed / "vecnormalize.pkl", env)
+    obs, _ = env.reset(seed=0)
+    a = act(obs)
+    assert a.shape == (2,) and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, act(obs))  # deterministic
+
+
+def test_cli_errors_name_the_problem(tmp_path, capsys):
+    assert evaluate_main(["--run", str(tmp_path / "nope")]) == 2
+    assert "config file not found" in capsys.readouterr().err
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(n_stepz=5)))
+    assert train_main(["--config", str(cfg), "--out", str(tmp_path / "r")]) == 2
+    assert "n_stepz" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    save_config(parse_config(TINY), tmp_path / "empty" / "config.yaml")
+    assert evaluate_main(["--run", str(tmp_path / "empty")]) == 2
+    assert "no trained model for seed 0" in capsys.readouterr().err
+
+
+def test_evaluate_a_single_model(tiny_run, tmp_path, capsys):
+    model = tiny_run / "seed_0" / "model.zip"
+    out = tmp_path / "rep"
+    assert evaluate_main(["--model", str(model), "--scenarios", "1", "--out", str(out)]) == 0
+    assert f"report: {out / 'report.html'}" in capsys.readouterr().out
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["policies"]["ppo"] == [str(model), str(model.with_name("vecnormalize.pkl"))]
+    assert data["run"] is None and "learning_curves" in data
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    shutil.copy(model, lone / "model.zip")
+    assert evaluate_main(["--model", str(lone / "model.zip")]) == 2
+    assert "no config.yaml" in capsys.readouterr().err
+    assert evaluate_main(["--model", str(lone / "model.zip"),
+                          "--config", str(tiny_run / "config.yaml")]) == 2
+    assert "VecNormalize statistics not found" in capsys.readouterr().err

@@ -1,0 +1,27 @@
+# Full PPO budget (the issue's goal: bone contact <= 5 %, yield >= 85 % on the test set):
+# 3 seeds x 300k steps on the same `fast` environment as quick, then 200 test scenarios.
+# Estimated wall time on 2 free cores: about 1.5 hours (docs/training.md); not run yet.
+# PPO settings: those of quick that did best on the validation set, with larger batches.
+BladeCut-v0:
+  env_kwargs:
+    fidelity: fast
+  max_episode_steps: 150
+  n_envs: 2
+  vec_env: subproc
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  policy: MlpPolicy
+  policy_kwargs: {net_arch: [128, 128], activation_fn: tanh, log_std_init: -0.5}
+  n_timesteps: 300000
+  seeds: [0, 1, 2]
+  learning_rate: lin_1.0e-4
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.1
+  ent_coef: 0.001
+  validation: {freq: 25000, scenarios: 24}
+  checkpoint_freq: 25000
+  test: {scenarios: 200, workers: 2}
+  torch_threads: 1

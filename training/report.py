@@ -1,0 +1,373 @@
+"""The evaluation report: figures (matplotlib, Agg), a self-contained HTML page with every
+figure embedded as a base64 PNG, ``metrics.json`` and a plain-text summary.
+
+Figures: the learning curve (training episode return and validation return against environment
+steps, per seed), yield and bone-contact rate against tissue thickness per controller, pressing
+force against blade depth of typical episodes with the bone depth marked, and a rendered frame
+of the cut (MuJoCo scene and the FE cross-section coloured by Tresca stress).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from training.config import RunConfig  # noqa: E402
+from training.rollout import EpisodeRecord, PolicySpec, controller_for, make_env  # noqa: E402
+from training.scenarios import Scenario  # noqa: E402
+
+__all__ = ["learning_curves", "cut_frame", "thickness_bins", "results_text", "write_report"]
+
+_COLORS = {"plunge": "tab:orange", "threshold": "tab:green", "oracle": "0.35"}
+_PPO_COLORS = ("tab:blue", "tab:purple", "tab:cyan", "navy", "tab:pink")
+
+
+def _color(label: str, labels: list[str]) -> str:
+    if label in _COLORS:
+        return _COLORS[label]
+    ppo = [k for k in labels if k not in _COLORS]
+    return _PPO_COLORS[ppo.index(label) % len(_PPO_COLORS)]
+
+
+# ---------------------------------------------------------------------------- data
+def learning_curves(run_dir: Path, config: RunConfig) -> dict[int, dict[str, list[float]]]:
+    """Seed -> the training episodes (``train_steps``: cumulative env steps at each episode's
+    end, ``train_return``) from the Monitor files, and the validation evaluations
+    (``val_steps``, ``val_return`` mean and ``val_return_std`` over the validation scenarios,
+    ``val_success`` rate) from EvalCallback's ``evaluations.npz``. Seeds without data are
+    left out."""
+    import pandas as pd
+
+    out = {}
+    for seed in config.seeds:
+        d = Path(run_dir) / f"seed_{seed}"
+        c: dict[str, list[float]] = {}
+        monitors = sorted((d / "monitor").glob("*.monitor.csv"))
+        if monitors:
+            df = pd.concat([pd.read_csv(m, skiprows=1) for m in monitors]).sort_values("t")
+            c["train_steps"] = np.cumsum(df["l"].to_numpy()).astype(float).tolist()
+            c["train_return"] = df["r"].astype(float).tolist()
+        npz = d / "eval" / "evaluations.npz"
+        if npz.is_file():
+            with np.load(npz) as e:
+                c["val_steps"] = e["timesteps"].astype(float).tolist()
+                c["val_return"] = e["results"].mean(axis=1).tolist()
+                c["val_return_std"] = e["results"].std(axis=1).tolist()
+                if "successes" in e and e["successes"].size:
+                    c["val_success"] = e["successes"].mean(axis=1).tolist()
+        if c:
+            out[seed] = c
+    return out
+
+
+def cut_frame(config: RunConfig, spec: PolicySpec | str, scenarios: list[Scenario],
+              records: list[EpisodeRecord], label: str) -> tuple[NDArray[np.uint8], str]:
+    """A rendered frame (``(height, width, 3)`` uint8) of ``label``'s episode on the test
+    scenario of median thickness, at the period where the blade was deepest, and its caption.
+    The episode is replayed (deterministic) in a rendering environment; ``spec`` is the
+    baseline's name or the policy's (model, VecNormalize) pair."""
+    i = len(scenarios) // 2
+    s, rec = scenarios[i], records[i]
+    k = int(np.argmax(rec.depth))
+    env = make_env(config, render_mode="rgb_array")
+    try:
+        ctrl = controller_for(spec, env)
+        obs, _ = env.reset(seed=s.seed, options=dict(s.options))
+        for _ in range(k):
+            obs, *_ = env.step(ctrl(obs))
+        frame = env.render()
+    finally:
+        env.close()
+    caption = (f"{label} on test scenario {s.index} (tissue {s.thickness * 1e3:.2f} mm), "
+               f"t = {k * env.unwrapped.dt:.2f} s, the deepest blade position "
+               f"({rec.depth[k] * 1e3:.2f} mm). Left: MuJoCo scene; right: FE cross-section "
+               f"coloured by element Tresca stress (0 to 2 tau_c), bone in bone colour.")
+    return frame, caption
+
+
+def thickness_bins(records: list[EpisodeRecord], edges: NDArray[np.float64]) -> dict[str, list]:
+    """Per thickness bin (``edges`` in m, the last bin closed): bin centres (mm), episode
+    counts, bone-contact rate and mean yield (NaN for an empty bin)."""
+    th = np.array([r.thickness for r in records])
+    b = np.clip(np.searchsorted(edges, th, side="right") - 1, 0, len(edges) - 2)
+    touched = np.array([r.bone_touched for r in records], dtype=float)
+    yld = np.array([r.cut_yield for r in records])
+    n = np.bincount(b, minlength=len(edges) - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = np.bincount(b, touched, len(edges) - 1) / n
+        mean_yield = np.bincount(b, yld, len(edges) - 1) / n
+    return {"centre_mm": (0.5e3 * (edges[1:] + edges[:-1])).tolist(), "n": n.tolist(),
+            "contact_rate": rate.tolist(), "yield": mean_yield.tolist()}
+
+
+def _edges(records: dict[str, list[EpisodeRecord]], n_bins: int = 5) -> NDArray[np.float64]:
+    th = [r.thickness for recs in records.values() for r in recs]
+    return np.linspace(min(th), max(th) + 1e-12, n_bins + 1)
+
+
+# ---------------------------------------------------------------------------- figures
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _fig_learning_curve(curves: dict[int, dict[str, list[float]]]) -> bytes:
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for seed, c in curves.items():
+        if "train_return" in c:
+            r = np.asarray(c["train_return"])
+            w = max(1, min(20, r.size // 5))
+            smooth = np.convolve(r, np.ones(w) / w, mode="valid")
+            a.plot(c["train_steps"][w - 1:], smooth, label=f"seed {seed}")
+        if "val_return" in c:
+            m, sd = np.asarray(c["val_return"]), np.asarray(c["val_return_std"])
+            b.errorbar(c["val_steps"], m, yerr=sd, marker="o", capsize=3, label=f"seed {seed}")
+    a.set(xlabel="environment steps", ylabel="episode return",
+          title="training episodes (running mean)")
+    b.set(xlabel="environment steps", ylabel="return (mean ± std over scenarios)",
+          title="validation set (deterministic)")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        if ax.lines or ax.containers:
+            ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def _fig_thickness(records: dict[str, list[EpisodeRecord]]) -> bytes:
+    labels = list(records)
+    edges = _edges(records)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for label, recs in records.items():
+        col = _color(label, labels)
+        th = np.array([r.thickness for r in recs]) * 1e3
+        a.scatter(th, [r.cut_yield for r in recs], s=8, alpha=0.35, color=col)
+        bins = thickness_bins(recs, edges)
+        a.plot(bins["centre_mm"], bins["yield"], "-o", color=col, label=label)
+        b.plot(bins["centre_mm"], np.asarray(bins["contact_rate"]) * 100, "-o", color=col,
+               label=label)
+    a.set(xlabel="tissue thickness (mm)", ylabel="yield = cut depth / thickness",
+          title="yield (dots: episodes; lines: bin means)", ylim=(-0.02, 1.05))
+    b.set(xlabel="tissue thickness (mm)", ylabel="bone-contact rate (%)",
+          title="bone-contact rate per thickness bin", ylim=(-3, 103))
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def _typical(scenarios: list[Scenario]) -> list[int]:
+    """Indices of the scenarios at the quartiles of the thickness (the test set is sorted)."""
+    n = len(scenarios)
+    return sorted({min(n - 1, round(q * (n - 1))) for q in (0.25, 0.5, 0.75)})
+
+
+def _fig_traces(records: dict[str, list[EpisodeRecord]], scenarios: list[Scenario]) -> bytes:
+    labels = list(records)
+    idx = _typical(scenarios)
+    fig, axes = plt.subplots(1, len(idx), figsize=(4.2 * len(idx), 3.8), squeeze=False)
+    for ax, i in zip(axes[0], idx):
+        for j, (label, recs) in enumerate(records.items()):
+            r, col = recs[i], _color(label, labels)
+            k = int(np.argmax(r.depth)) + 1  # pressing up to the deepest point, then withdrawal
+            # the baselines press alike until they stop: earlier lines wider, all stay visible
+            lw = 1.2 + 1.0 * (len(labels) - 1 - j) if label in _COLORS else 1.2
+            ax.plot(r.depth[:k] * 1e3, r.force_z[:k], color=col, lw=lw, label=label,
+                    zorder=3 if label not in _COLORS else 2)
+            ax.plot(r.depth[k - 1:] * 1e3, r.force_z[k - 1:], color=col, lw=0.8, ls=":")
+            hit = r.bone_force > 0
+            if hit.any():
+                ax.plot(r.depth[hit] * 1e3, r.force_z[hit], "x", color=col, ms=8)
+        ax.axvline(scenarios[i].thickness * 1e3, color="k", ls="--", lw=1, label="bone")
+        ax.set(xlabel="blade depth (mm)",
+               title=f"scenario {i}: tissue {scenarios[i].thickness * 1e3:.2f} mm")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("measured pressing force |F_z| (N)")
+    axes[0][0].legend(fontsize=8)
+    return _png(fig)
+
+
+def _fig_frame(frame: NDArray[np.uint8]) -> bytes:
+    buf = io.BytesIO()
+    plt.imsave(buf, frame, format="png")
+    return buf.getvalue()
+
+
+# ---------------------------------------------------------------------------- text
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def _line(label: str, m: dict[str, Any]) -> str:
+    y, c, sev = m["cut_yield"], m["bone_touched"], m["severity_given_contact"]
+    sev_txt = (f"peak bone force {sev['mean']:.2f} N (mean over the {sev['n']} contact "
+               f"episodes)" if sev else "no bone contact")
+    ends = ", ".join(f"{k} {v}" for k, v in sorted(m["ends"].items()))
+    return (f"{label}: yield {y['mean']:.3f} [{y['ci'][0]:.3f}, {y['ci'][1]:.3f}], bone "
+            f"contact {_pct(c['mean'])} [{_pct(c['ci'][0])}, {_pct(c['ci'][1])}], {sev_txt}, "
+            f"time {m['duration']['mean']:.2f} s, blade work {m['blade_work']['mean']:.3f} J, "
+            f"return {m['return']['mean']:.2f}; episodes ended: {ends}.")
+
+
+def results_text(result: dict[str, Any], records: dict[str, list[EpisodeRecord]]) -> str:
+    """The plain statement of the results: protocol, every controller's metrics (mean and 95 %
+    bootstrap CI), the goal check, and where the policy fails (thickness bins, failures)."""
+    ev, metrics, goal = result["evaluation"], result["controllers"], result["goal"]
+    th = [s["tissue_thickness"] * 1e3 for s in result["scenarios"]]
+    out = [f"Test set: {ev['test_scenarios']} held-out scenarios (tissue {min(th):.2f}-"
+           f"{max(th):.2f} mm, every randomized parameter varied), the same for every "
+           f"controller; policies deterministic, VecNormalize statistics frozen. Values: mean "
+           f"[95% bootstrap CI over the scenarios].", ""]
+    out += [_line(k, m) for k, m in metrics.items()]
+    agg = result["policy_over_seeds"]
+    if agg:
+        y, c = agg["cut_yield"], agg["bone_touched"]
+        out += ["", f"PPO over {agg['seeds']} seeds: yield IQM {y['value']:.3f} "
+                    f"[{y['ci'][0]:.3f}, {y['ci'][1]:.3f}], bone contact {_pct(c['value'])} "
+                    f"[{_pct(c['ci'][0])}, {_pct(c['ci'][1])}] (stratified bootstrap); "
+                    f"per-seed yields {', '.join(f'{v:.3f}' for v in y['per_seed'])}."]
+    verdict = "MET" if goal["met"] else "NOT MET"
+    out += ["", f"Goal (bone contact <= 5%, yield >= 85%, beat the best non-oracle baseline on "
+                f"yield at an equal or lower contact rate): {verdict}. Policy: yield "
+                f"{goal['policy_yield']:.3f} ({'ok' if goal['yield_ok'] else 'below 0.85'}), "
+                f"bone contact {_pct(goal['policy_bone_contact_rate'])} "
+                f"({'ok' if goal['contact_ok'] else 'above 5%'}); best non-oracle baseline "
+                f"(highest return): {goal['best_baseline']} with yield "
+                f"{goal['best_baseline_yield']:.3f} and contact "
+                f"{_pct(goal['best_baseline_bone_contact_rate'])}: "
+                f"{'beaten' if goal['beats_best_baseline'] else 'not beaten'}."]
+    for label in (k for k in records if k not in _COLORS):
+        recs = records[label]
+        bins = thickness_bins(recs, _edges(records))
+        worst_c = int(np.nanargmax(bins["contact_rate"]))
+        worst_y = int(np.nanargmin(bins["yield"]))
+        fails = sum(r.end == "sim_failure" for r in recs)
+        out += ["", f"Where {label} fails: bone contact is most frequent at "
+                    f"{bins['centre_mm'][worst_c]:.1f} mm ({_pct(bins['contact_rate'][worst_c])}"
+                    f" of {bins['n'][worst_c]} episodes), the yield lowest at "
+                    f"{bins['centre_mm'][worst_y]:.1f} mm ({bins['yield'][worst_y]:.3f}); "
+                    f"{fails} simulation failure(s), "
+                    f"{sum(r.end == 'time_limit' for r in recs)} episode(s) hit the time limit."]
+    return "\n".join(out) + "\n"
+
+
+# ---------------------------------------------------------------------------- writing
+def _table(metrics: dict[str, dict[str, Any]], agg: dict[str, Any] | None) -> str:
+    def cell(s: dict[str, Any] | None, pct: bool = False, digits: int = 3) -> str:
+        if s is None:
+            return "–"
+        f = (lambda v: f"{100 * v:.0f}%") if pct else (lambda v: f"{v:.{digits}f}")
+        return (f"{f(s['mean'])} <span class=ci>[{f(s['ci'][0])}, {f(s['ci'][1])}]</span>"
+                f"<br><span class=sd>sd {f(s['std'])}</span>")
+
+    head = ("<tr><th>controller</th><th>yield</th><th>bone-contact rate</th>"
+            "<th>peak bone force (N), all episodes</th><th>peak bone force (N), contact "
+            "episodes</th><th>time to finish (s)</th><th>blade work (J)</th><th>return</th>"
+            "<th>success</th></tr>")
+    rows = [f"<tr><td>{html.escape(k)}</td><td>{cell(m['cut_yield'])}</td>"
+            f"<td>{cell(m['bone_touched'], pct=True)}</td>"
+            f"<td>{cell(m['peak_bone_force'], digits=2)}</td>"
+            f"<td>{cell(m['severity_given_contact'], digits=2)}</td>"
+            f"<td>{cell(m['duration'], digits=2)}</td><td>{cell(m['blade_work'])}</td>"
+            f"<td>{cell(m['return'], digits=2)}</td><td>{100 * m['success_rate']:.0f}%</td>"
+            "</tr>" for k, m in metrics.items()]
+    if agg:
+        def a(m: str, pct: bool = False) -> str:
+            v = agg[m]
+            f = (lambda x: f"{100 * x:.0f}%") if pct else (lambda x: f"{x:.3f}")
+            return (f"{f(v['value'])} <span class=ci>[{f(v['ci'][0])}, {f(v['ci'][1])}]</span>"
+                    f"<br><span class=sd>{v['aggregate']}</span>")
+        rows.append(f"<tr class=agg><td>PPO, {agg['seeds']} seeds</td><td>{a('cut_yield')}</td>"
+                    f"<td>{a('bone_touched', True)}</td><td>{a('peak_bone_force')}</td><td>–"
+                    f"</td><td>{a('duration')}</td><td>{a('blade_work')}</td><td>–</td>"
+                    "<td>–</td></tr>")
+    return f"<table>{head}{''.join(rows)}</table>"
+
+
+_CSS = """body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}
+table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:4px 7px;
+text-align:right}td:first-child{text-align:left}.ci{color:#555;font-size:11px}.sd{color:#888;
+font-size:11px}tr.agg{background:#eef}img{max-width:100%}pre{background:#f6f6f6;padding:1em;
+white-space:pre-wrap;font-size:13px}figcaption{font-size:13px;color:#444;margin-bottom:1.5em}"""
+
+
+def write_report(out_dir: Path, result: dict[str, Any], records: dict[str, list[EpisodeRecord]],
+                 curves: dict[int, dict[str, list[float]]],
+                 frame: tuple[NDArray[np.uint8], str]) -> dict[str, Path]:
+    """Write ``report.html``, ``metrics.json``, ``summary.txt`` and ``figures/*.png`` into
+    ``out_dir``; returns name -> path ("html", "json", "text", and one per figure)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "figures").mkdir(exist_ok=True)
+    scenarios = [Scenario(s["index"], s["seed"], {k: v for k, v in s.items()
+                                                  if k not in ("index", "seed")})
+                 for s in result["scenarios"]]
+    figures = {
+        "thickness": (_fig_thickness(records), "Yield (left) and bone-contact rate (right) "
+                      "against tissue thickness, per controller, on the test set."),
+        "traces": (_fig_traces(records, scenarios), "Measured pressing force against the true "
+                   "blade depth (below the undeformed surface) for the test scenarios at the "
+                   "quartiles of the thickness: solid while pressing down to the deepest point, "
+                   "dotted while withdrawing; dashed black: the bone surface; x: periods in "
+                   "bone contact."),
+        "frame": (_fig_frame(frame[0]), frame[1])}
+    if curves:
+        figures = {"learning_curve": (_fig_learning_curve(curves), "Learning curve: training "
+                   "episode returns (running mean) and the return on the validation set "
+                   "(EvalCallback, deterministic), per seed."), **figures}
+    paths = {}
+    for name, (png, _) in figures.items():
+        paths[name] = out_dir / "figures" / f"{name}.png"
+        paths[name].write_bytes(png)
+    text = results_text(result, records)
+    traces = {label: {str(i): {"depth_m": recs[i].depth.tolist(),
+                               "force_z_N": recs[i].force_z.tolist(),
+                               "bone_force_N": recs[i].bone_force.tolist()}
+                      for i in _typical(scenarios)} for label, recs in records.items()}
+    data = {**result, "learning_curves": {str(k): v for k, v in curves.items()},
+            "typical_traces": traces, "summary": text}
+    paths["json"] = out_dir / "metrics.json"
+    paths["json"].write_text(json.dumps(data, indent=1, allow_nan=False,
+                                        default=_json_default) + "\n")
+    paths["text"] = out_dir / "summary.txt"
+    paths["text"].write_text(text)
+    imgs = "".join(f"<figure><img alt='{n}' src='data:image/png;base64,"
+                   f"{base64.b64encode(png).decode()}'><figcaption>{html.escape(cap)}"
+                   f"</figcaption></figure>" for n, (png, cap) in figures.items())
+    ev = result["evaluation"]
+    models = "; ".join(f"{html.escape(k)}: <code>{html.escape(v[0])}</code>"
+                       for k, v in result["policies"].items())
+    page = (f"<!doctype html><html><head><meta charset=utf-8><title>BladeCut-v0 evaluation"
+            f"</title><style>{_CSS}</style></head><body><h1>BladeCut-v0: PPO against the "
+            f"scripted baselines</h1><p>Run: <code>{html.escape(str(result['run']))}</code>; "
+            f"policy {models} (deterministic actions, VecNormalize frozen); "
+            f"{ev['test_scenarios']} test scenarios, episodes run in {ev['wall_time_s']:.0f} s "
+            f"on {ev['workers']} process(es).</p><h2>Results</h2><pre>{html.escape(text)}</pre>"
+            f"<h2>Metrics</h2><p>Mean [95% bootstrap CI of the mean], standard deviation; "
+            f"yield = final cut depth / tissue thickness.</p>"
+            f"{_table(result['controllers'], result['policy_over_seeds'])}"
+            f"<h2>Figures</h2>{imgs}<h2>Configuration (resolved)</h2><pre>"
+            f"{html.escape(yaml.safe_dump(result['config'], sort_keys=False))}</pre>"
+            f"<h2>Versions</h2><pre>{html.escape(yaml.safe_dump(result['versions']))}</pre>"
+            f"</body></html>")
+    paths["html"] = out_dir / "report.html"
+    paths["html"].write_text(page)
+    return paths
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
