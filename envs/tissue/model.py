@@ -1178,14 +1178,18 @@ class TissueModel:
         """Out-of-plane normal strain e_xx (0 in plane strain)."""
         return float(self._ip.u[2 * self.n_nodes])
 
+    def _nodal(self, v_ip: NDArray[np.float64], v_ap: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 3) columns (x, y, z) of an in-plane / antiplane pair of DOF vectors."""
+        out = np.zeros((self.n_nodes, 3))
+        out[:, 1] = v_ip[0:2 * self.n_nodes:2]
+        out[:, 2] = v_ip[1:2 * self.n_nodes:2]
+        if self.n_ap:
+            out[:, 0] = v_ap
+        return out
+
     def displacements(self) -> NDArray[np.float64]:
         """(N, 3) nodal displacements (u_x, u_y, u_z), m."""
-        out = np.zeros((self.n_nodes, 3))
-        out[:, 1] = self._ip.u[0:2 * self.n_nodes:2]
-        out[:, 2] = self._ip.u[1:2 * self.n_nodes:2]
-        if self.n_ap:
-            out[:, 0] = self._ap.u
-        return out
+        return self._nodal(self._ip.u, self._ap.u)
 
     def _reactions_now(self) -> None:
         for blk, Kel, cons in ((self._ip, self.Kel_ip, self._cons_ip),
@@ -1199,12 +1203,7 @@ class TissueModel:
         """(N, 3) support reactions on the body (x, y, z) of the last step, N/m."""
         if not self._any_prescribed:
             self._reactions_now()
-        out = np.zeros((self.n_nodes, 3))
-        out[:, 1] = self._ip.reac[0:2 * self.n_nodes:2]
-        out[:, 2] = self._ip.reac[1:2 * self.n_nodes:2]
-        if self.n_ap:
-            out[:, 0] = self._ap.reac
-        return out
+        return self._nodal(self._ip.reac, self._ap.reac)
 
     @property
     def axial_reaction(self) -> float:
