@@ -1,6 +1,7 @@
 # Full PPO budget (the issue's goal: bone contact <= 5 %, yield >= 85 % on the test set):
-# 3 seeds x 300k steps on the same `fast` environment as quick, then 200 test scenarios.
-# Estimated wall time on 2 free cores: about 1.5 hours (docs/training.md); not run yet.
+# 3 seeds x 200k steps on the same `fast` environment as quick, then 200 test scenarios.
+# 200k, not more: quick's validation return peaked by 20k steps, so 10x that per seed is
+# ample for this observation; wall time on 2 cores in docs/training.md.
 # PPO settings: those of quick that did best on the validation set, with larger batches.
 BladeCut-v0:
   env_kwargs:
@@ -11,7 +12,7 @@ BladeCut-v0:
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   policy: MlpPolicy
   policy_kwargs: {net_arch: [128, 128], activation_fn: tanh, log_std_init: -0.5}
-  n_timesteps: 300000
+  n_timesteps: 200000
   seeds: [0, 1, 2]
   learning_rate: lin_1.0e-4
   n_steps: 1024
