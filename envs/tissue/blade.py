@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["blade_core", "signed_distance", "outline"]
+__all__ = ["blade_core", "half_blade_core", "signed_distance", "outline"]
 
 _TOP = -1.0  # m, top of the (semi-infinite) blade in its local frame
 
@@ -46,6 +46,31 @@ def blade_core(kind: str, angle_deg: float, edge_radius: float, thickness: float
     if np.sum(y * np.roll(z, -1) - np.roll(y, -1) * z) < 0.0:
         verts = verts[::-1].copy()
     return verts, float(r)
+
+
+def half_blade_core(verts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Core polygon of the obstacle a symmetric half model (the tissue half y <= 0 of the blade
+    frame) meets: the blade's half y <= 0 joined to everything at y >= 0 above the edge,
+    z <= -r (extended to y = +1 m).
+
+    Why: in the half model a released cut-plane node starts exactly on the symmetry plane, at
+    the blade's apex, where the full blade's two flanks are equally near. Against the full blade
+    round-off decides the side; a node that goes to the +y flank has crossed its own mirror image
+    (the other half's face), and such nodes made the face friction, hence the cutting force,
+    jump by 2x between runs whose start differed by 0.1 um. The half polygon has only the -y flank
+    near the plane, and points right of the plane above the edge lie inside it, so a released node
+    is always pushed out through the -y flank. Below the edge (z > 0) the polygon's bottom is the
+    line z = 0 (after the r offset), which at y = 0 coincides with the rounded edge's lowest
+    point, so an uncut plane node meets the same edge as before.
+
+    ``verts`` (M, 2): a core of :func:`blade_core` (symmetric about y = 0, lowest core point
+    (0, -r), the wedge's apex or the punch's flat bottom). Returns the (K, 2) convex core,
+    counter-clockwise."""
+    v = np.asarray(verts, dtype=float)
+    z_low = float(v[:, 1].max())  # the core's lowest point (z down)
+    pts = np.vstack([v[v[:, 0] <= 0.0], [[1.0, z_low], [1.0, _TOP]]])
+    c = pts.mean(axis=0)
+    return pts[np.argsort(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))].copy()
 
 
 def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float,

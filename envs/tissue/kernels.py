@@ -38,7 +38,36 @@ def edge_normals(verts: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def _sd(py, pz, V, NR, r):
-    """Signed distance, outward normal (ny, nz) and curvature of one point (local frame)."""
+    """Signed distance, outward normal (ny, nz) and curvature of one point (local frame).
+
+    ``NR`` holds the M edge normals of the polygon ``V``; a half model's obstacle adds one row
+    (w, 0): the symmetry wall y >= w of the mirrored half. The obstacle is then the union of
+    the polygon (the half blade of :func:`envs.tissue.blade.half_blade_core`, which holds all
+    of y >= 0 above the edge) and the wall, whose signed distance is exact and continuous:
+    below the edge (outside the polygon) a point past the wall exits through the wall (-y);
+    inside the polygon past the wall it exits through the flank or around the union's concave
+    corner at the edge (w, 0), never through the polygon's flat bottom (the wall is behind it).
+    Without the wall a released cut-plane node that strayed past the plane below the edge slid
+    away along that flat bottom."""
+    M = V.shape[0]
+    g, ny, nz, kap = _sd_polygon(py, pz, V, NR, r)
+    if NR.shape[0] == M or py <= NR[M, 0]:
+        return g, ny, nz, kap
+    w = NR[M, 0]
+    if g > 0.0:
+        return w - py, -1.0, 0.0, 0.0
+    cy = w - py
+    cz = -pz
+    dc = np.sqrt(cy * cy + cz * cz)
+    if nz > 1.0 - 1e-12 or dc < -g:  # the nearest polygon edge is the bottom, or the corner wins
+        # concave corner: the normal turns against the motion, d n / d p = -(1/dc) t t^T
+        return -dc, cy / dc, cz / dc, -1.0 / max(dc, 1e-9)
+    return g, ny, nz, kap
+
+
+@njit(cache=True)
+def _sd_polygon(py, pz, V, NR, r):
+    """Signed distance, outward normal and curvature of one point to the rounded polygon V."""
     M = V.shape[0]
     inside = True
     best = -1e300

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from analytics.stress import tresca as _tresca
 from envs.tissue.assembly import assemble, dofmap_ap, dofmap_ip
-from envs.tissue.blade import blade_core
+from envs.tissue.blade import blade_core, half_blade_core
 from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
@@ -292,9 +292,16 @@ class TissueModel:
                 r_edge = min(max(b.edge_radius, config.contact_edge_radius * config.h_cut),
                              0.45 * b.thickness)
             self.contact_edge_radius = r_edge  # m, the edge radius used by contact
-            self._verts, self._r = blade_core(b.kind, b.angle_deg, r_edge, b.thickness,
-                                              b.width, b.corner_radius)
+            self._blade_verts, self._r = blade_core(b.kind, b.angle_deg, r_edge, b.thickness,
+                                                    b.width, b.corner_radius)
+            # the contact obstacle: the blade, or in the half model its half joined to the
+            # region beyond the symmetry plane (see half_blade_core)
+            self._verts = (half_blade_core(self._blade_verts) if self._sym == 2.0
+                           else self._blade_verts)
             self._nr = edge_normals(self._verts)
+            if self._sym == 2.0:  # the symmetry wall below the edge (kernels._sd), just past
+                # the plane so that the pinned plane nodes (u_y = 0 to round-off) never touch it
+                self._nr = np.vstack([self._nr, [1e-9 * config.h_cut, 0.0]])
         self._active = np.ones(self.mesh.n_elements, dtype=bool)
         self._no_jinv = np.zeros((0, 0))
         self._no_nodes = np.zeros(0, dtype=np.int64)
@@ -518,6 +525,10 @@ class TissueModel:
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
+        # the factors' cached tie systems and W f products are updated incrementally: drop
+        # them, so that an episode's round-off never depends on the one before
+        self._pin_version += 1
+        self._factors.clear()
         self._pin_force = np.zeros(self._plane.size)  # y force of the plane's pins, N/m
         self.deferred_releases = 0  # releases postponed because re-equilibration failed
         self.snap_events = 0  # accepted solution-branch jumps (see _advance_retry)

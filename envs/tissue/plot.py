@@ -42,7 +42,7 @@ def plot_state(model, path: str | Path, scale: float = 1.0, window: tuple | None
                                          linewidths=0.3))
     fig.colorbar(pc, ax=ax, label="Tresca stress (kPa)")
     if model.config.blade is not None:
-        ol = outline(model._verts, model._r, top=-3e-3) + model.blade_pose[:2]
+        ol = outline(model._blade_verts, model._r, top=-3e-3) + model.blade_pose[:2]
         ax.fill(ol[:, 0] * 1e3, ol[:, 1] * 1e3, color="0.8", ec="r", lw=1.0, alpha=0.9)
     if window is not None:
         ax.set_xlim(window[0] * 1e3, window[1] * 1e3)

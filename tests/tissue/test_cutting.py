@@ -51,6 +51,48 @@ def test_half_model_with_pins_equals_the_full_model_before_cutting():
     assert half.cut_depth == 0.0
 
 
+def test_half_model_obstacle_pushes_strayed_plane_nodes_back_to_their_own_side():
+    # the half model's obstacle (half blade + everything past the symmetry plane, kernels._sd):
+    # exact distances at points whose answer is known by geometry. Preset wedge: 15 deg half
+    # angle, 25 um edge radius, lowest point at the origin of the blade frame, z down.
+    from envs.tissue.blade import blade_core, half_blade_core
+    from envs.tissue.kernels import _sd, edge_normals
+    V, r = blade_core("wedge", 30.0, 25e-6, 0.3e-3, 0.0, 0.0)
+    H = half_blade_core(V)
+    w = 1e-13
+    NR = np.vstack([edge_normals(H), [[w, 0.0]]])
+    # below the edge, 10 um past the plane: through the wall, straight back (-y)
+    g, ny, nz, _ = _sd(10e-6, 50e-6, H, NR, r)
+    assert (g, ny, nz) == pytest.approx((w - 10e-6, -1.0, 0.0), abs=1e-15)
+    # just above the edge, 5 um past the plane: around the union's concave corner at the edge
+    g, ny, nz, _ = _sd(5e-6, -5e-6, H, NR, r)
+    assert g == pytest.approx(-math.hypot(5e-6 - w, 5e-6), rel=1e-9)
+    assert ny < 0.0 and nz > 0.0
+    # high up past the plane: out through the -y flank (vertical there), never to +y
+    g, ny, nz, _ = _sd(50e-6, -2e-3, H, NR, r)
+    assert (g, ny, nz) == pytest.approx((-(50e-6 + 0.15e-3), -1.0, 0.0), rel=1e-9, abs=1e-12)
+    # on the tissue's side the obstacle is the blade itself
+    for p in ((-0.2e-3, -1e-3), (-10e-6, 5e-6), (0.0, 30e-6), (-0.1e-3, -0.3e-3)):
+        assert _sd(*p, H, NR, r)[:3] == pytest.approx(_sd(*p, V, edge_normals(V), r)[:3],
+                                                        rel=1e-12, abs=1e-18)
+
+
+def test_cutting_force_is_insensitive_to_a_tiny_change_of_the_start():
+    # a 0.3 um (0.1% of h) shift of the blade's start must not change the cut: before the
+    # symmetric obstacle it switched the faces' friction between 1.4 and 3.1 N (mean F_n 9.35 vs
+    # 11.1 N) because released plane nodes picked a flank by round-off. Measured now:
+    # 8.48 / 8.48 N, friction 0.86 / 0.86 N; 1% allows for a different release step.
+    means, fric = [], []
+    for off in (0.0, 3e-7):
+        model = TissueModel(cutting_config("default"))
+        res = press(model, 4e-3, z0=-2e-5 + off)
+        win = [r for r in res if r.cut_depth >= 1e-3]
+        means.append(np.mean([-r.force[2] for r in win]))
+        fric.append(np.mean([r.friction_force for r in win]))
+    assert means[1] == pytest.approx(means[0], rel=0.01)
+    assert fric[1] == pytest.approx(fric[0], rel=0.05)
+
+
 @pytest.fixture(scope="module")
 def full_cut():
     """The default preset cut at 1 cm/s down to the bone (the source's Stage II scenario)."""
@@ -214,16 +256,16 @@ def test_blade_off_the_cut_plane_and_foreign_mesh_raise():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "the faces' Coulomb friction picks different stick-slip solutions of a step depending on "
-    "the iteration path: 10.77 / 10.20 / 10.34 N before the compiled contact driver, "
-    "10.7 / 9.91 / 11.02 N with it (h/2 vs h/4: 10%), 9.78 / 9.80 / 13.44 N at half the "
-    "substep with 6 deferred releases on the finest mesh; docs/cutting.md section 7"))
 def test_mesh_objective_cutting_force_and_its_energy_consistency():
     # issue floor: the mean cutting force over a depth window at element sizes h, h/2, h/4 at
     # the cut: the two finest within 5%, and the mean force consistent with the dissipation
     # and storage per unit advance within 5%. Preset blade, viscoelastic tissue, mu = 0.3;
-    # window 1.5-3.5 mm (8 rows of the coarsest mesh).
+    # window 1.5-3.5 mm (8 rows of the coarsest mesh). Measured 8.512 / 8.553 / 8.568 N (h/2 vs
+    # h/4: 0.18%); work per unit advance 8.71 / 8.71 / 8.66 N (2.4% above the mean of the
+    # step-end forces: the force is sampled at step ends, the work is its path integral). The
+    # 5% floors of the issue are asserted; 1% between the two finest keeps a regression of the
+    # symmetric obstacle (half_blade_core, the symmetry wall) visible: without it the faces'
+    # friction jumped by 2x with a 0.1 um change of the start.
     lo, hi = 1.5e-3, 3.5e-3
     means = []
     for h in (0.25e-3, 0.125e-3, 0.0625e-3):
@@ -238,7 +280,8 @@ def test_mesh_objective_cutting_force_and_its_energy_consistency():
         dissipated = sum(getattr(e1, k) - getattr(e0, k)
                          for k in ("fracture", "friction", "viscous", "removed", "stored"))
         assert mean * (hi - lo) == pytest.approx(dissipated, rel=0.05)
-    assert abs(means[1] - means[2]) <= 0.05 * means[2]
+    assert abs(means[1] - means[2]) <= 0.01 * means[2]
+    assert abs(means[0] - means[2]) <= 0.05 * means[2]
 
 
 @pytest.mark.slow
