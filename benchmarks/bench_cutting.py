@@ -39,11 +39,24 @@ from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
 SPEED = 0.01
 
 
-def full_cut(h_cut: float, dt: float) -> dict:
-    """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings."""
+def full_cut(h_cut: float, dt: float, warm: bool = True) -> dict:
+    """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings.
+
+    With ``warm`` one untimed cut runs first on the same model (then reset), as in an RL
+    process that cuts many times: numba loads or compiles each kernel specialization on its
+    first call (~0.2 s in all), which a single cut would otherwise book as step time."""
     cfg = cutting_config("default", h_cut=h_cut)
     model = TissueModel(cfg)
-    model.step(dt, (cfg.y_cut, -2e-5 - SPEED * dt), (0.0, 0.0, SPEED))  # warm-up: factorization
+    if warm:
+        full_cut_steps(model, dt)
+        model.reset()
+    return full_cut_steps(model, dt)
+
+
+def full_cut_steps(model: TissueModel, dt: float) -> dict:
+    """The timed cut of :func:`full_cut` on ``model``."""
+    cfg = model.config
+    model.step(dt, (cfg.y_cut, -2e-5 - SPEED * dt), (0.0, 0.0, SPEED))  # factorization
     z0, z_end = -2e-5, cfg.tissue_thickness + 2e-5
     n = int(math.ceil((z_end - z0) / (SPEED * dt)))
     depth, Fn, bone, wall = [], [], [], []
@@ -83,7 +96,7 @@ def main(argv=None) -> int:
     print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
     t0 = time.perf_counter()
-    ref = full_cut(args.reference_h, args.reference_dt)
+    ref = full_cut(args.reference_h, args.reference_dt, warm=False)
     print(f"reference h = {args.reference_h * 1e3:g} mm, dt = {args.reference_dt * 1e3:g} ms: "
           f"{ref['nodes']} nodes, {time.perf_counter() - t0:.1f} s, bone contact at "
           f"{ref['t_bone']:.4f} s, cut depth {ref['cut'] * 1e3:.3f} mm, energy balance "

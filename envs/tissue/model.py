@@ -263,6 +263,7 @@ class TissueModel:
         self._L = config.length_x * self._sym  # per-unit-length results -> N, J
         self._pinned = np.ones(self._plane.size, dtype=bool)
         self._pin_version = 0  # bumped whenever the pinned set or the surface changes
+        self._surface_of = None  # active set the cached surface data were made for
         self._plane_elems: dict[int, NDArray[np.int64]] = {}
         if not config.has_bone and np.any(self.mesh.layer == BONE):
             raise ValueError("foundation='rigid' but the mesh has bone elements")
@@ -384,9 +385,10 @@ class TissueModel:
     def _update_surface(self) -> None:
         """Contact candidates (boundary nodes of the active mesh that can move) and their penalty
         stiffnesses."""
-        act, lay, used, con_ip = self._active, self.mesh.layer, self._used, self._con_ip
-        p = self.prony
-        edges = boundary_edges(self.mesh.elements, act)
+        act, used, con_ip = self._active, self._used, self._con_ip
+        if self._surface_of is None or not np.array_equal(self._surface_of, act):
+            self._surface_static()
+        edges = self._edges_all
         if self._plane.size:
             # a half model's symmetry plane is a surface only where cut: its edge (j, j+1) from
             # the time node j is released (the crack then reaches node j + 1)
@@ -406,7 +408,19 @@ class TissueModel:
             bnodes = np.union1d(bnodes, self._plane[self._pinned][:1])
         movable = ~(con_ip[2 * bnodes] & con_ip[2 * bnodes + 1])
         self._cand = bnodes[movable & used[bnodes]]
-        # per-node local size, contact modulus and bone flag
+        kn = self.config.penalty_factor * self._M_node / self._h_node * self._trib
+        self._kn = kn
+        self._kt = self.config.friction_stiffness_ratio * kn
+        self._pin_version += 1  # the cached tie systems are stale
+        self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
+
+    def _surface_static(self) -> None:
+        """The part of :meth:`_update_surface` that depends on the active elements only (a cut's
+        releases change the plane's pins, not the elements): boundary edges, per-node contact
+        modulus, local size and bone flag."""
+        act, lay, p = self._active, self.mesh.layer, self.prony
+        self._surface_of = act.copy()
+        self._edges_all = boundary_edges(self.mesh.elements, act)
         el = self.mesh.elements[act]
         M_t = p.K + 4.0 / 3.0 * p.G0
         M_b = self.K_bone + 4.0 / 3.0 * self.G_bone
@@ -420,11 +434,6 @@ class TissueModel:
         self._h_node = np.where(cnt > 0, hs / np.maximum(cnt, 1.0), 1.0)
         self._bone_node = np.zeros(self.n_nodes, dtype=bool)
         self._bone_node[self.mesh.elements[act & (lay == BONE)].ravel()] = True
-        kn = self.config.penalty_factor * self._M_node / self._h_node * self._trib
-        self._kn = kn
-        self._kt = self.config.friction_stiffness_ratio * kn
-        self._pin_version += 1  # the cached tie systems are stale
-        self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------------ factorization
     def _factor(self, dt: float) -> _Factor:
@@ -525,10 +534,14 @@ class TissueModel:
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
-        # the factors' cached tie systems and W f products are updated incrementally: drop
-        # them, so that an episode's round-off never depends on the one before
+        # the factors' cached W f products are updated incrementally: drop them, so that an
+        # episode's round-off never depends on the one before (a reused model then repeats a
+        # fresh one bit for bit; the factorizations and compliance columns are kept)
         self._pin_version += 1
-        self._factors.clear()
+        for fac in getattr(self, "_factors", {}).values():
+            fac.slot[:] = -1
+            fac.cols_ip, fac.cols_ap = fac.cols_ip[:, :0], fac.cols_ap[:, :0]
+            fac.W_ip, fac.W_ap, fac.nodes = np.zeros((0, 0)), np.zeros((0, 0)), fac.nodes[:0]
         self._pin_force = np.zeros(self._plane.size)  # y force of the plane's pins, N/m
         self.deferred_releases = 0  # releases postponed because re-equilibration failed
         self.snap_events = 0  # accepted solution-branch jumps (see _advance_retry)
