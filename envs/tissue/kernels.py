@@ -292,10 +292,13 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     slt = np.zeros(m, dtype=np.bool_)
     Rt = np.zeros((m, 3))
     for it in range(1, max_iter + 1):
-        if not chord:
+        if chord:
+            du = -(np.ascontiguousarray(Jinv) @ R.ravel()).reshape(m, 3)
+        else:
+            # full Newton: a solve costs a third of an inverse; the inverse the next step's
+            # chord start needs is formed once, at the converged iterate
             _jacobian(W, jac, J)
-            Jinv = np.linalg.inv(J)
-        du = -(np.ascontiguousarray(Jinv) @ R.ravel()).reshape(m, 3)
+            du = -np.linalg.solve(J, R.ravel()).reshape(m, 3)
         step = 1.0
         rn_t = rn
         r2_t = r2
@@ -330,6 +333,9 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             if act[i] != act_prev[i]:
                 same = False
         if rn <= tol and dmax <= tol and same:
+            if not chord:
+                _jacobian(W, jac, J)
+                Jinv = np.linalg.inv(J)
             return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
         act_prev = act
     return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf

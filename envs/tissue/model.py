@@ -438,8 +438,9 @@ class TissueModel:
     # ------------------------------------------------------------------ factorization
     def _factor(self, dt: float) -> _Factor:
         key = float(dt)
-        fac = self._factors.get(key)
+        fac = self._factors.pop(key, None)
         if fac is not None:
+            self._factors[key] = fac  # least recently used first
             return fac
         p = self.prony
         a, gam, cw = step_factors(dt, p.tau_i)
@@ -463,7 +464,9 @@ class TissueModel:
         fac.dofs_ap = self._free_ap[lu_ap.order] if self.n_ap else self._free_ap
         fac.K_ap_fc = K_ap[self._free_ap][:, self._cons_ap].tocsr() if self.n_ap else None
         fac.a, fac.gam, fac.cw, fac.Gg, fac.sumGg = a, gam, cw, Gg, extra
-        if len(self._factors) >= 4:
+        # a cut uses the control step, dt = 0 (releases), the two parts of the step that
+        # crosses the bone surface and the halves of retried steps: keep them all
+        if len(self._factors) >= 8:
             self._factors.pop(next(iter(self._factors)))
         self._factors[key] = fac
         return fac

@@ -4,11 +4,12 @@ energy balance, bone contact, slicing, robustness and bad input (docs/cutting.md
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from analytics.materials import PronyMaterial
+from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, TissueConfig, TissueModel
 from envs.tissue.config import FractureConfig
 from envs.tissue.presets import CUTTING_BLADE, cutting_config
@@ -204,9 +205,9 @@ def test_precut_slit_needs_no_fracture_energy_until_the_edge_reaches_its_bottom(
     model = TissueModel(cutting_config("fast", material=ELASTIC))
     model.precut(2e-3)
     assert model.cut_depth == pytest.approx(2e-3)
-    res = press(model, 1.5e-3)
+    press(model, 1.5e-3)
     assert model.energies.fracture == 0.0
-    res = press(model, 2.5e-3, z0=1.5e-3)
+    press(model, 2.5e-3, z0=1.5e-3)
     assert model.energies.fracture == pytest.approx(
         500.0 * 15e-3 * (2.5e-3 - model.config.fracture.process_zone_length - 2e-3), rel=1e-6)
 
@@ -284,19 +285,33 @@ def test_mesh_objective_cutting_force_and_its_energy_consistency():
     assert abs(means[0] - means[2]) <= 0.05 * means[2]
 
 
+STRESS_CASES = {
+    # name: (preset, TissueConfig overrides, trajectories, bound of |F| in N)
+    "fast": ("fast", {}, 1000, 5e3),
+    "near-incompressible nu=0.499": ("fast", {"material": replace(DEFAULT_TISSUE, nu0=0.499)},
+                                     100, 5e3),
+    "stiff bone 20 GPa": ("fast", {"bone_E": 20e9}, 100, 7e3),
+    "default": ("default", {}, 100, 5e3),
+    "accurate": ("accurate", {}, 20, 5e3),
+}
+
+
 @pytest.mark.slow
-def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(capsys):
-    # 100 random 0.6 s trajectories on the fast preset: pressing speed up to 5 cm/s with 30%
-    # withdrawal steps (re-entry into the cut), slicing back and forth at up to 5 cm/s, driven up
-    # to 20 um into 15 GPa bone at full speed. No exception, finite forces, |F| below 5 kN
-    # (20 um into the bone is a 1.7 kN stall). Energy residual: the touches and releases of
-    # face nodes inside steps are interpolated; measured median 0.34%, 95th percentile 3.7%,
-    # worst 8.3% of the work, so: median < 1%, every trajectory < 10%. Worst case printed.
+@pytest.mark.parametrize("case", list(STRESS_CASES))
+def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(case, capsys):
+    # random 0.6 s trajectories: pressing speed up to 5 cm/s with 30% withdrawal steps (re-entry
+    # into the cut), slicing back and forth at up to 5 cm/s, driven up to 20 um into the bone at
+    # full speed. No exception, finite forces, |F| below the bound (20 um into 15 GPa bone is a
+    # 1.7 kN stall, into 20 GPa 2.2 kN: bounds 5 / 7 kN). Energy residual: the touches and
+    # releases of face nodes inside steps are interpolated; measured on the 1000 `fast`
+    # trajectories median 0.01%, worst 1.7% of the work, so: median < 0.2%, every
+    # trajectory < 3%. The worst case is printed (and its seed, to replay it).
+    preset, overrides, n, bound = STRESS_CASES[case]
     rng = np.random.default_rng(11)
-    model = TissueModel(cutting_config("fast"))
+    model = TissueModel(cutting_config(preset, **overrides))
     tt = model.config.tissue_thickness
     rel = []
-    for i in range(100):
+    for i in range(n):
         model.reset()
         z = -2e-5
         for _ in range(60):
@@ -304,12 +319,15 @@ def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(capsys):
             vx = rng.uniform(-0.05, 0.05)
             z = float(np.clip(z + vz * 0.01, -1e-3, tt + 2e-5))
             r = model.step(0.01, (Y, z), (vx, 0.0, vz))
-            assert np.all(np.isfinite(r.force)) and np.abs(r.force).max() < 5e3
+            assert np.all(np.isfinite(r.force)) and np.abs(r.force).max() < bound
+        assert np.all(np.isfinite(model.element_stress()))
+        assert model.active.all()  # bone (and tissue) elements are never eroded
         e = model.energies
         rel.append(abs(e.balance_error) / e.external_work)
     rel = np.array(rel)
     with capsys.disabled():
-        print(f"\nenergy residual: median {100 * np.median(rel):.2f}%, worst {100 * rel.max():.2f}% "
-              f"of the work (trajectory {int(rel.argmax())})")
-    assert np.median(rel) < 0.01
-    assert rel.max() < 0.10
+        print(f"\n{case}: {n} trajectories, energy residual median {100 * np.median(rel):.3f}%, "
+              f"worst {100 * rel.max():.2f}% of the work (trajectory {int(rel.argmax())}, "
+              f"rng seed 11)")
+    assert np.median(rel) < 0.002
+    assert rel.max() < 0.03
