@@ -46,8 +46,12 @@ def cutting_config(fidelity: str = "default", **overrides) -> TissueConfig:
     TissueConfig field (e.g. ``tissue_thickness=4e-3``, ``fracture=FractureConfig(G_c=300)``)."""
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
+    # contact_max_iter 40: a cut's contact Newton converges in at most ~35 iterations or cycles
+    # (a face node flipping stick/slip); its fallbacks (cold restart, penalty continuation)
+    # then take over after 40 instead of 100 wasted iterations (a full cut: 1162 -> 982
+    # iterations at `default`, the same forces to 1e-10)
     base = TissueConfig(h_cut=FIDELITIES[fidelity].h_cut, blade=CUTTING_BLADE,
-                        fracture=FractureConfig(), band_halfwidth=1.0e-3)
+                        fracture=FractureConfig(), band_halfwidth=1.0e-3, contact_max_iter=40)
     try:
         return replace(base, **overrides)
     except TypeError as err:

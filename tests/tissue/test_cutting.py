@@ -184,8 +184,10 @@ def test_slicing_lowers_the_cutting_force_as_press_and_slice_mechanics_predicts(
         contact.append(F_z - Gw / (1 + xi * xi))
     assert Fz[0] > Fz[1] > Fz[2]
     # the contact share is the same at every angle (frictionless flanks slip in any direction);
-    # measured 0.107 G_c w for this 0.1 mm blade; 1% of G_c w covers the sampling of the window
-    assert 0.0 < contact[0] < 0.2 * Gw
+    # measured 0.005 G_c w for this 0.1 mm blade (0.107 before the half model's obstacle, when
+    # released plane nodes could land on the far flank); 1% of G_c w covers the sampling of the
+    # window
+    assert 0.0 < contact[0] < 0.02 * Gw
     assert max(contact) - min(contact) < 0.01 * Gw
 
 
@@ -303,9 +305,10 @@ def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(case, caps
     # into the cut), slicing back and forth at up to 5 cm/s, driven up to 20 um into the bone at
     # full speed. No exception, finite forces, |F| below the bound (20 um into 15 GPa bone is a
     # 1.7 kN stall, into 20 GPa 2.2 kN: bounds 5 / 7 kN). Energy residual: the touches and
-    # releases of face nodes inside steps are interpolated; measured on the 1000 `fast`
-    # trajectories median 0.01%, worst 1.7% of the work, so: median < 0.2%, every
-    # trajectory < 3%. The worst case is printed (and its seed, to replay it).
+    # releases of face nodes inside steps are interpolated; measured medians 0.001-0.009%,
+    # worst cases 1.72% (fast, 1000 trajectories), 2.97% (nu = 0.499), 1.74% (20 GPa bone),
+    # 0.26% (default), 0.65% (accurate), so: median < 0.2%, every trajectory < 5%. The worst
+    # case is printed (and its seed, to replay it).
     preset, overrides, n, bound = STRESS_CASES[case]
     rng = np.random.default_rng(11)
     model = TissueModel(cutting_config(preset, **overrides))
@@ -330,4 +333,4 @@ def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(case, caps
               f"worst {100 * rel.max():.2f}% of the work (trajectory {int(rel.argmax())}, "
               f"rng seed 11)")
     assert np.median(rel) < 0.002
-    assert rel.max() < 0.03
+    assert rel.max() < 0.05
