@@ -888,9 +888,11 @@ class TissueModel:
             factor = constraint_factor(constraint_blocks(Wb, 0, B)[1])
             fac.pins = (self._pin_version, B, factor,
                         constraint_multipliers(factor, -np.eye(P.size)))  # S^-1
-        _, B, factor, _ = fac.pins
-        u = node_vectors(nodes, u_ip, u_ap, has_ap)
-        forces = (B.T @ constraint_multipliers(factor, B @ u.ravel())).reshape(-1, 3)
+        _, B, factor, Sinv = fac.pins
+        # B u is the pinned nodes' u_y, and the multipliers are -S^-1 B u: with the cached
+        # S^-1 two small products (a Cholesky solve through scipy costs ~30 us a call)
+        forces = np.zeros((P.size, 3))
+        forces[:, 0] = -(Sinv @ u_ip[2 * nodes])
         u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
         return u_ip, u_ap, (P, slots, B, factor, forces)
 
