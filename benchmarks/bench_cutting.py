@@ -12,7 +12,7 @@ and the error of the bone-contact time.
 (Steps are split internally so that the blade travels at most half an element per substep:
 at 1 cm/s the reference's 5 ms steps run as 2.5 ms substeps.)
 
-Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.005]
+Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.005] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -37,20 +37,28 @@ from envs.tissue import TissueModel  # noqa: E402
 from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
 
 SPEED = 0.01
+FLOORS = {"default": (500, 0.05), "fast": (2000, 0.15)}  # the issue's: steps/s, RMS error
 
 
-def full_cut(h_cut: float, dt: float, warm: bool = True) -> dict:
+def full_cut(h_cut: float, dt: float, repeat: int = 3) -> dict:
     """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings.
 
-    With ``warm`` one untimed cut runs first on the same model (then reset), as in an RL
-    process that cuts many times: numba loads or compiles each kernel specialization on its
-    first call (~0.2 s in all), which a single cut would otherwise book as step time."""
+    With ``repeat`` > 0 one untimed cut runs first on the same model, as in an RL process that
+    cuts many times (numba loads or compiles each kernel specialization on its first call,
+    ~0.2 s in all, which a single cut would otherwise book as step time), then ``repeat``
+    timed cuts (each after reset(); the cut is deterministic, so they differ in time only):
+    the fastest is reported, the usual way to keep other processes' load out of a timing.
+    ``repeat`` = 0: one cold cut (the reference)."""
     cfg = cutting_config("default", h_cut=h_cut)
     model = TissueModel(cfg)
-    if warm:
-        full_cut_steps(model, dt)
+    if repeat == 0:
+        return full_cut_steps(model, dt)
+    full_cut_steps(model, dt)
+    runs = []
+    for _ in range(repeat):
         model.reset()
-    return full_cut_steps(model, dt)
+        runs.append(full_cut_steps(model, dt))
+    return min(runs, key=lambda r: r["wall"].sum())
 
 
 def full_cut_steps(model: TissueModel, dt: float) -> dict:
@@ -92,11 +100,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference-h", type=float, default=0.0625e-3)
     ap.add_argument("--reference-dt", type=float, default=0.005)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed warm cuts per preset, the fastest reported (default 3)")
     args = ap.parse_args(argv)
     print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
     t0 = time.perf_counter()
-    ref = full_cut(args.reference_h, args.reference_dt, warm=False)
+    ref = full_cut(args.reference_h, args.reference_dt, repeat=0)
     print(f"reference h = {args.reference_h * 1e3:g} mm, dt = {args.reference_dt * 1e3:g} ms: "
           f"{ref['nodes']} nodes, {time.perf_counter() - t0:.1f} s, bone contact at "
           f"{ref['t_bone']:.4f} s, cut depth {ref['cut'] * 1e3:.3f} mm, energy balance "
@@ -106,8 +116,9 @@ def main(argv=None) -> int:
           "s per full cut | RMS err F_n | peak err F_n | mean-force err | bone time err (ms) | "
           "energy balance |")
     print("|" + "---|" * 13)
+    results = {}
     for name, fid in FIDELITIES.items():
-        run = full_cut(fid.h_cut, fid.dt)
+        run = full_cut(fid.h_cut, fid.dt, max(1, args.repeat))
         err = errors(run, ref)
         w = run["wall"]
         print(f"| {name} | {fid.h_cut * 1e3:g} | {fid.dt * 1e3:g} | {run['nodes']} | "
@@ -115,6 +126,12 @@ def main(argv=None) -> int:
               f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {100 * err['peak']:.1f}% | "
               f"{100 * err['mean']:.1f}% | {1e3 * err['t_bone']:.1f} | "
               f"{100 * run['balance']:.2f}% |", flush=True)
+        results[name] = (1.0 / w.mean(), err["rms"])
+    for name, (speed, rms) in FLOORS.items():
+        got_speed, got_rms = results[name]
+        print(f"floor {name}: >= {speed} steps/s with RMS error <= {100 * rms:g}%: "
+              f"{got_speed:.0f} steps/s ({'met' if got_speed >= speed else 'not met'}), "
+              f"{100 * got_rms:.1f}% ({'met' if got_rms <= rms else 'not met'})")
     return 0
 
 
