@@ -537,9 +537,10 @@ class TissueModel:
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
-        # the factors' cached W f products are updated incrementally: drop them, so that an
-        # episode's round-off never depends on the one before (a reused model then repeats a
-        # fresh one bit for bit; the factorizations and compliance columns are kept)
+        # an episode's round-off must not depend on the one before, so that a reused model
+        # repeats a fresh one bit for bit: drop the cached W f products (updated incrementally)
+        # and the compliance columns (columns solved in other batches round differently); the
+        # factorizations are kept
         self._pin_version += 1
         for fac in getattr(self, "_factors", {}).values():
             fac.slot[:] = -1
