@@ -237,17 +237,96 @@ def _residual(u, u_free, W, f, R):
 
 
 @njit(cache=True)
-def _jacobian(W, jac, J):
-    n3 = W.shape[0]
-    m = n3 // 3
-    for a in range(n3):
-        for j in range(m):
+def _active_matrix(W, jac, A):
+    """The iteration matrix I - W jac restricted to the rows and columns of the nodes A (k,)."""
+    k = A.shape[0]
+    J = np.empty((3 * k, 3 * k))
+    for ia in range(k):
+        for a in range(3):
+            row = 3 * A[ia] + a
+            for ja in range(k):
+                j = A[ja]
+                for c in range(3):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += W[row, 3 * j + b] * jac[j, b, c]
+                    J[3 * ia + a, 3 * ja + c] = -acc
+            J[3 * ia + a, 3 * ia + a] += 1.0
+    return J
+
+
+@njit(cache=True)
+def _newton_direction(W, jac, gap, R, want_inverse):
+    """The Newton step du (m, 3) of the condensed contact residual R = u - u_free - W f(u):
+    (I - W jac) du = -R, and, with ``want_inverse``, the inverse of I - W jac (3m, 3m).
+
+    A node out of contact (gap >= 0) has jac = 0, so its columns of the matrix are those of the
+    identity: only the block of the nodes in contact, A, is solved (3|A| unknowns instead of
+    3m; a cut's set holds about twice as many screened nodes as contacts, so this is ~8x fewer
+    flops), and the others follow explicitly, du_I = -R_I + W_IA jac_A du_A. The inverse is
+    assembled from the same blocks: [[M, 0], [W_IA jac_A M, I]] with M = (I - W jac)_AA^-1."""
+    m = gap.shape[0]
+    A = np.flatnonzero(gap < 0.0)
+    k = A.shape[0]
+    du = -R.copy()
+    Jinv = np.zeros((0, 0))
+    if k == 0:
+        if want_inverse:
+            Jinv = np.eye(3 * m)
+        return du, Jinv
+    J = _active_matrix(W, jac, A)
+    rhs = np.empty(3 * k)
+    for ia in range(k):
+        for a in range(3):
+            rhs[3 * ia + a] = -R[A[ia], a]
+    if want_inverse:
+        M = np.linalg.inv(J)
+        duA = M @ rhs
+    else:
+        duA = np.linalg.solve(J, rhs)
+    g = np.zeros(3 * m)  # jac du on the nodes in contact
+    for ia in range(k):
+        i = A[ia]
+        for b in range(3):
+            acc = 0.0
             for c in range(3):
-                acc = 0.0
-                for b in range(3):
-                    acc += W[a, 3 * j + b] * jac[j, b, c]
-                J[a, 3 * j + c] = -acc
-        J[a, a] += 1.0
+                acc += jac[i, b, c] * duA[3 * ia + c]
+            g[3 * i + b] = acc
+    Wg = W @ g
+    inside = gap < 0.0
+    for i in range(m):
+        if not inside[i]:
+            for a in range(3):
+                du[i, a] += Wg[3 * i + a]
+    for ia in range(k):
+        for a in range(3):
+            du[A[ia], a] = duA[3 * ia + a]
+    if want_inverse:
+        # column block of A: W_IA jac_A M below M; the other columns: the identity's
+        Jinv = np.eye(3 * m)
+        WjA = np.zeros((3 * m, 3 * k))  # W_{:,A} jac_A
+        for row in range(3 * m):
+            for ja in range(k):
+                j = A[ja]
+                for c in range(3):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += W[row, 3 * j + b] * jac[j, b, c]
+                    WjA[row, 3 * ja + c] = acc
+        WjAM = WjA @ M
+        for ja in range(k):
+            for c in range(3):
+                col = 3 * A[ja] + c
+                Jinv[col, col] = 0.0
+                for row in range(3 * m):
+                    Jinv[row, col] = WjAM[row, 3 * ja + c]
+        for ia in range(k):
+            for a in range(3):
+                row = 3 * A[ia] + a
+                for ja in range(k):
+                    for c in range(3):
+                        Jinv[row, 3 * A[ja] + c] = M[3 * ia + a, 3 * ja + c]
+    return du, Jinv
 
 
 @njit(cache=True)
@@ -281,7 +360,6 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     if rn <= tol and not np.any(act_prev):
         return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv, Wf
     chord = have_jinv and Jinv0.shape[0] == n3
-    J = np.empty((n3, n3))
     ut = np.empty((m, 3))
     ft = np.zeros((m, 3))
     jt = np.zeros((m, 3, 3))
@@ -297,8 +375,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         else:
             # full Newton: a solve costs a third of an inverse; the inverse the next step's
             # chord start needs is formed once, at the converged iterate
-            _jacobian(W, jac, J)
-            du = -np.linalg.solve(J, R.ravel()).reshape(m, 3)
+            du = _newton_direction(W, jac, gap, R, False)[0]
         step = 1.0
         rn_t = rn
         r2_t = r2
@@ -334,8 +411,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
                 same = False
         if rn <= tol and dmax <= tol and same:
             if not chord:
-                _jacobian(W, jac, J)
-                Jinv = np.linalg.inv(J)
+                Jinv = _newton_direction(W, jac, gap, R, True)[1]
             return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
         act_prev = act
     return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf
