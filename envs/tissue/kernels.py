@@ -26,7 +26,8 @@ from numba import njit
 __all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
            "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post",
            "contact_summary", "blade_work", "contact_select", "contact_set", "contact_gather",
-           "contact_scatter", "contact_account", "contact_phase", "band_solve_many"]
+           "contact_scatter", "contact_account", "contact_phase", "band_solve_many",
+           "max_element_tresca"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -1132,3 +1133,74 @@ def band_solve_many(c, B):
             for q in range(k):
                 X[j - d, q] -= lv * X[j, q]
     return X
+
+
+@njit(cache=True)
+def _add_strain(eps, epq, B, dm, u, q, e, ng):
+    """eps += mean over the Gauss points of B[e] u[dm[e]]; epq the same with the summed
+    history q (n_modes, n) (no modes: untouched)."""
+    nq = q.shape[0]
+    for j in range(dm.shape[1]):
+        d = dm[e, j]
+        uj = u[d]
+        qj = 0.0
+        for k in range(nq):
+            qj += q[k, d]
+        for g in range(ng):
+            for i in range(6):
+                eps[i] += B[e, g, i, j] * uj / ng
+                if nq:
+                    epq[i] += B[e, g, i, j] * qj / ng
+
+
+@njit(cache=True)
+def max_element_tresca(elements, B_ip, B_ap, dm_ip, dm_ap, u_ip, u_ap, q_ip, q_ap, bone, active,
+                       K, G, K_bone, G_bone):
+    """The largest Tresca stress (sigma_max - sigma_min) / 2 (Pa) of the element-mean Cauchy
+    stress over ``elements`` (k,): TissueModel.tresca(elements).max() in one compiled pass, for
+    the release check of every step (the NumPy path costs ~0.3 ms a call).
+
+    B_ip (E, 4, 6, 9) / B_ap (E, 4, 6, 4) strain-displacement matrices (Voigt [xx, yy, zz, yz,
+    xz, xy], engineering shears), dm_ip / dm_ap their DOF maps, u_ip / u_ap displacements (m;
+    u_ap empty: no antiplane DOFs), q_ip / q_ap (n_modes, n) Prony history (summed over the
+    modes; tissue only), bone / active (E,) flags, K, G (Pa) the tissue's bulk and long-term
+    shear moduli, K_bone / G_bone the bone's. sigma = K tr(eps) m + G D_G eps + D_G eps_q.
+    The principal stresses follow the trigonometric solution of analytics.stress:
+    sigma_1 - sigma_3 = 2 sqrt(3) p sin(phi + pi/3), p = sqrt(J2 / 3)."""
+    best = 0.0
+    ng = B_ip.shape[1]
+    eps = np.zeros(6)
+    epq = np.zeros(6)
+    sig = np.zeros(6)
+    for e in elements:
+        if not active[e]:
+            continue
+        eps[:] = 0.0
+        epq[:] = 0.0
+        _add_strain(eps, epq, B_ip, dm_ip, u_ip, q_ip, e, ng)
+        if u_ap.shape[0]:
+            _add_strain(eps, epq, B_ap, dm_ap, u_ap, q_ap, e, ng)
+        Kc, Gc = (K_bone, G_bone) if bone[e] else (K, G)
+        th = eps[0] + eps[1] + eps[2]
+        tq = epq[0] + epq[1] + epq[2]
+        for i in range(6):
+            dev = 2.0 * (eps[i] - th / 3.0) if i < 3 else eps[i]
+            sig[i] = Gc * dev + (Kc * th if i < 3 else 0.0)
+            if not bone[e]:
+                sig[i] += 2.0 * (epq[i] - tq / 3.0) if i < 3 else epq[i]
+        mean = (sig[0] + sig[1] + sig[2]) / 3.0
+        dxx, dyy, dzz = sig[0] - mean, sig[1] - mean, sig[2] - mean
+        syz, sxz, sxy = sig[3], sig[4], sig[5]
+        p = np.sqrt((dxx ** 2 + dyy ** 2 + dzz ** 2 + 2.0 * (syz ** 2 + sxz ** 2 + sxy ** 2)) / 6.0)
+        if p == 0.0:
+            continue
+        bxx, byy, bzz = dxx / p, dyy / p, dzz / p
+        byz, bxz, bxy = syz / p, sxz / p, sxy / p
+        det_b = (bxx * (byy * bzz - byz ** 2) - bxy * (bxy * bzz - byz * bxz)
+                 + bxz * (bxy * byz - byy * bxz))
+        rr = min(1.0, max(-1.0, 0.5 * det_b))
+        phi = np.arccos(rr) / 3.0
+        tr = np.sqrt(3.0) * p * np.sin(phi + np.pi / 3.0)
+        if tr > best:
+            best = tr
+    return best

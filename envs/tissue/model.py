@@ -39,7 +39,7 @@ from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_c
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
 from envs.tissue.kernels import (contact_phase, contact_scatter, contact_select, edge_normals,
-                                 gather_compliance, history_rhs, history_step)
+                                 gather_compliance, history_rhs, history_step, max_element_tresca)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               half_mesh, node_tributary_length, structured_mesh)
@@ -278,6 +278,7 @@ class TissueModel:
         self._dm_ap = dofmap_ap(self.mesh.elements)
         self._em = element_matrices(self.mesh.nodes[self.mesh.elements], config.volumetric)
         self._h_elem = self.mesh.element_size()
+        self._is_bone = self.mesh.layer == BONE
         # supports
         self._bc_ip = np.zeros(self.n_ip, dtype=bool)
         self._bc_ap = np.zeros(self.n_ap, dtype=bool)
@@ -770,6 +771,14 @@ class TissueModel:
             self._plane_elems[j] = np.flatnonzero((self.mesh.elements == self._plane[j]).any(axis=1))
         return self._plane_elems[j]
 
+    def _max_tresca(self, elements: NDArray[np.int64]) -> float:
+        """max(self.tresca(elements)), Pa, in one compiled pass (the release check's)."""
+        em = self._em
+        return float(max_element_tresca(
+            elements, em["B_ip"], em["B_ap"], self._dm_ip, self._dm_ap, self._ip.u, self._ap.u,
+            self._ip.q, self._ap.q, self._is_bone, self._active, self.prony.K, self.prony.G_inf,
+            self.K_bone, self.G_bone))
+
     def _propagate(self, res: StepResult) -> StepResult:
         """Advance the cut front while a release criterion holds, after a converged step.
 
@@ -792,7 +801,7 @@ class TissueModel:
             G[:] = 0.0
             G[3] = self._sym * self._pz[1] * ((1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else 1.0)
             touched = j == 0 or self._ip.f_c[2 * self._plane[j] + 1] > 0.0
-            by_edge = touched and float(self.tresca(self._plane_elements(j)).max()) >= fr.tau_c
+            by_edge = touched and self._max_tresca(self._plane_elements(j)) >= fr.tau_c
             ahead = False
             if j > 0 and not by_edge:
                 # mirror image of the half: the opening behind is -2 u_y, the force on the

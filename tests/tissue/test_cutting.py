@@ -12,6 +12,7 @@ import pytest
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, TissueConfig, TissueModel
 from envs.tissue.config import FractureConfig
+from envs.tissue.mesh import BONE
 from envs.tissue.presets import CUTTING_BLADE, cutting_config
 
 Y = 7.5e-3
@@ -144,6 +145,22 @@ def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
     # bone never cut: its elements are all active and the plane's bone nodes never released
     assert model.active.all()
     assert np.all(np.isfinite(model.element_stress()))
+
+
+def test_compiled_release_check_equals_the_numpy_tresca():
+    """The release check's compiled max Tresca (kernels.max_element_tresca) is the NumPy path's
+    TissueModel.tresca(...).max(): the same formulas in another order, so round-off only (1e-12
+    relative). Checked mid-cut with slicing (antiplane stresses), Prony history, eroded plane
+    nodes, and on elements of both layers."""
+    cfg = cutting_config("fast")
+    model = TissueModel(cfg)
+    press(model, 2.5e-3, vx=0.004)
+    assert model.cut_depth > 1e-3
+    all_e = np.arange(model.mesh.elements.shape[0])
+    for els in (all_e, model._plane_elements(2), model._plane_elements(5), all_e[model.layer == BONE]):
+        ref = float(model.tresca(els).max())
+        assert ref > 1e3
+        assert model._max_tresca(els) == pytest.approx(ref, rel=1e-12)
 
 
 def test_bone_contact_flagged_at_the_interface_with_a_force_jump(full_cut):
