@@ -66,7 +66,7 @@ from numpy.typing import NDArray
 from analytics.validation import finite_array, in_range
 from envs.blade_mujoco import CoupledBladeTissue, CouplingStep, world_to_project
 from envs.tissue.config import TissueConfig
-from envs.tissue.presets import FIDELITIES, cutting_config
+from envs.tissue.presets import FIDELITIES, ROWS_MIN, cutting_config, preset_h_cut
 
 __all__ = ["BladeCutEnv", "RANDOMIZED", "REWARD_TERMS", "END_FLAGS"]
 
@@ -88,6 +88,10 @@ END_FLAGS: tuple[str, ...] = ("bone_contact_end", "cut_through", "withdrawn",
 _LOWER: dict[str, tuple[float, bool]] = {
     "modulus_scale": (0.0, False), "relaxation_time_scale": (0.0, False), "tau_c": (0.0, False),
     "G_c": (0.0, False), "mu": (0.0, True), "force_noise": (0.0, True)}
+
+#: thinnest tissue a scene accepts, m: ROWS_MIN rows of the finest preset's elements (a tissue
+#: thinner than ROWS_MIN h_cut of the chosen preset is meshed with ROWS_MIN rows)
+MIN_THICKNESS = ROWS_MIN * min(f.h_cut for f in FIDELITIES.values())
 
 #: range of the position encoders (m): far beyond the workspace
 ENCODER_RANGE = 0.1
@@ -128,7 +132,8 @@ class BladeCutEnv(gym.Env, EzPickle):
     Parameters
     ----------
     fidelity : cutting-model preset, a key of ``envs.tissue.presets.FIDELITIES``: "fast",
-        "default" or "accurate" (element size at the cut 0.375 / 0.25 / 0.125 mm).
+        "default" or "accurate" (element size at the cut 0.625 / 0.25 / 0.125 mm, finer for a
+        tissue thinner than 8 elements: see ``thickness_range``).
     frame_skip : MuJoCo substeps of 1 ms per env step (integer >= 1); control period
         dt = frame_skip ms (default 10 ms).
     max_press_speed : blade speed along z at |a_z| = 1, m/s, in (0, 0.05] (the z servo's command
@@ -151,8 +156,9 @@ class BladeCutEnv(gym.Env, EzPickle):
     slice_limit : the episode ends when |x| (slicing travel) exceeds this, m, > 0; default
         0.02 (the tissue block is 4 blade lengths = 60 mm long, the blade 15 mm).
     thickness_range : tissue thickness, m, drawn uniformly at reset; default (3e-3, 8e-3). Both
-        ends in [8 h_cut, blade height]: the cutting model needs >= 8 element rows (fast: 3 mm,
-        default: 2 mm, accurate: 1 mm), and the blade is 20 mm high.
+        ends in [``MIN_THICKNESS`` = 1 mm, blade height = 20 mm]. The cutting model needs >= 8
+        element rows: a tissue thinner than 8 h_cut of the preset (fast: 5 mm, default: 2 mm,
+        accurate: 1 mm) is meshed with 8 rows (``envs.tissue.presets.preset_h_cut``).
     modulus_scale_range : factor on every Prony modulus (E_inf and the E_i; K if given) of the
         preset tissue, > 0; default (0.7, 1.3): piece-to-piece stiffness scatter.
     relaxation_time_scale_range : factor on the Prony relaxation times, > 0; default (0.5, 2).
@@ -220,7 +226,7 @@ class BladeCutEnv(gym.Env, EzPickle):
             raise ValueError(f"camera must be 'oblique' or 'section', got {camera!r}")
         self.camera = camera
         # ranges; the thickness range is checked against the scene (blade height) below
-        h_min = 8.0 * self._base.h_cut * self._base.depth_ratio
+        h_min = MIN_THICKNESS
         th = _range("thickness_range", thickness_range, h_min, np.inf, True)
         self._ranges: dict[str, tuple[float, float]] = {"tissue_thickness": th}
         for name, (low, closed) in _LOWER.items():
@@ -287,7 +293,9 @@ class BladeCutEnv(gym.Env, EzPickle):
         material = replace(mat, E_inf=mat.E_inf * s, E_i=tuple(e * s for e in mat.E_i),
                            tau_i=tuple(t * ts for t in mat.tau_i),
                            K=None if mat.K is None else mat.K * s)
-        return replace(b, tissue_thickness=p["tissue_thickness"], material=material,
+        th = p["tissue_thickness"]
+        return replace(b, tissue_thickness=th, h_cut=preset_h_cut(self.fidelity, th, b.depth_ratio),
+                       material=material,
                        fracture=replace(b.fracture, tau_c=p["tau_c"], G_c=p["G_c"]),
                        blade=replace(b.blade, mu=p["mu"]))
 
@@ -315,7 +323,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         p = {k: float(lo + ui * (hi - lo)) for (k, (lo, hi)), ui in zip(self._ranges.items(), u)}
         for k, v in fixed.items():
             if k == "tissue_thickness":
-                lo, hi = 8.0 * self._base.h_cut * self._base.depth_ratio, self._max_thickness
+                lo, hi = MIN_THICKNESS, self._max_thickness
                 p[k] = _number(k, v, lo, hi, low_open=False, high_open=False)
             else:
                 low, closed = _LOWER[k]

@@ -237,7 +237,7 @@ def test_reward_terms_sum_to_the_reward():
     (dict(cut_through_margin=-1e-4), "cut_through_margin"),
     (dict(withdraw_height=0.5e-3), "withdraw_height"),
     (dict(slice_limit=0.0), "slice_limit"),
-    (dict(thickness_range=(2e-3, 5e-3)), "thickness_range"),   # < 8 h_cut of "fast"
+    (dict(thickness_range=(0.5e-3, 5e-3)), "thickness_range"),  # < MIN_THICKNESS (1 mm)
     (dict(thickness_range=(6e-3, 4e-3)), "thickness_range"),   # low > high
     (dict(thickness_range=(3e-3, 0.05)), "thickness_range"),   # deeper than the blade
     (dict(thickness_range=(3e-3,)), "thickness_range"),
@@ -258,7 +258,7 @@ def test_bad_constructor_arguments_name_the_argument(kwargs, name):
 
 @pytest.mark.parametrize("options, name", [
     ({"thickness": 5e-3}, "options"),
-    ({"tissue_thickness": 1e-3}, "tissue_thickness"),
+    ({"tissue_thickness": 0.5e-3}, "tissue_thickness"),  # < MIN_THICKNESS = 1 mm
     ({"G_c": -5.0}, "G_c"),
     ({"force_noise": np.nan}, "force_noise"),
 ])

@@ -13,19 +13,28 @@ reliably, see docs/cutting.md), Coulomb mu = 0.3.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields
+from numbers import Real
 
 from envs.tissue.config import BladeConfig, FractureConfig, TissueConfig
 
-__all__ = ["Fidelity", "FIDELITIES", "cutting_config", "CUTTING_BLADE"]
+__all__ = ["Fidelity", "FIDELITIES", "ROWS_MIN", "preset_h_cut", "cutting_config", "CUTTING_BLADE"]
 
 CUTTING_BLADE = BladeConfig(kind="wedge", angle_deg=30.0, edge_radius=25e-6, thickness=0.3e-3,
                             mu=0.3)
 
 
+_DEFAULTS = TissueConfig()
+ROWS_MIN = 8  # element rows the cut must cross (TissueConfig's bound on h_cut)
+
+
 @dataclass(frozen=True)
 class Fidelity:
-    """A named fidelity level: element size at the cut ``h_cut`` (m) and step ``dt`` (s)."""
+    """A named fidelity level: element size at the cut ``h_cut`` (m) and step ``dt`` (s).
+
+    ``h_cut`` is the size for tissue at least ``ROWS_MIN * h_cut`` thick; a thinner tissue gets
+    h = thickness / ROWS_MIN (:func:`preset_h_cut`), the coarsest mesh the cutting model
+    accepts."""
 
     name: str
     h_cut: float
@@ -34,25 +43,42 @@ class Fidelity:
 
 
 FIDELITIES = {
-    "fast": Fidelity("fast", 0.375e-3, 0.01, "8 rows through 3 mm of tissue; for RL training"),
+    "fast": Fidelity("fast", 0.625e-3, 0.01,
+                     "8 rows through 5 mm of tissue (8 rows through thinner); for RL training"),
     "default": Fidelity("default", 0.25e-3, 0.01, "20 rows through 5 mm of tissue"),
     "accurate": Fidelity("accurate", 0.125e-3, 0.005, "40 rows through 5 mm; reference runs"),
 }
 
 
+def preset_h_cut(fidelity: str, tissue_thickness: float, depth_ratio: float = 1.0) -> float:
+    """Element size at the cut (m) of preset ``fidelity`` for a tissue ``tissue_thickness`` (m)
+    thick: the preset's h_cut, or the size of ``ROWS_MIN`` rows through a thinner tissue (the
+    rows at the surface are ``depth_ratio`` times h_cut deep)."""
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
+    return min(FIDELITIES[fidelity].h_cut, tissue_thickness / (ROWS_MIN * depth_ratio))
+
+
 def cutting_config(fidelity: str = "default", **overrides) -> TissueConfig:
     """The :class:`TissueConfig` of a fidelity preset (``FIDELITIES``), cuttable, with the
     preset blade and the default fracture parameters; keyword ``overrides`` replace any
-    TissueConfig field (e.g. ``tissue_thickness=4e-3``, ``fracture=FractureConfig(G_c=300)``)."""
+    TissueConfig field (e.g. ``tissue_thickness=4e-3``, ``fracture=FractureConfig(G_c=300)``);
+    without an ``h_cut`` override the element size is :func:`preset_h_cut` for the tissue."""
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
     # contact_max_iter 40: a cut's contact Newton converges in at most ~35 iterations or cycles
     # (a face node flipping stick/slip); its fallbacks (cold restart, penalty continuation)
     # then take over after 40 instead of 100 wasted iterations (a full cut: 1162 -> 982
     # iterations at `default`, the same forces to 1e-10)
-    base = TissueConfig(h_cut=FIDELITIES[fidelity].h_cut, blade=CUTTING_BLADE,
-                        fracture=FractureConfig(), band_halfwidth=1.0e-3, contact_max_iter=40)
-    try:
-        return replace(base, **overrides)
-    except TypeError as err:
-        raise ValueError(f"unknown TissueConfig field in overrides: {err}") from None
+    unknown = sorted(set(overrides) - {f.name for f in fields(TissueConfig)})
+    if unknown:
+        raise ValueError(f"unknown TissueConfig field(s) in overrides: {unknown}")
+    kw = dict(h_cut=FIDELITIES[fidelity].h_cut, blade=CUTTING_BLADE, fracture=FractureConfig(),
+              band_halfwidth=1.0e-3, contact_max_iter=40)
+    kw.update(overrides)
+    if "h_cut" not in overrides:
+        thickness = kw.get("tissue_thickness", _DEFAULTS.tissue_thickness)
+        ratio = kw.get("depth_ratio", _DEFAULTS.depth_ratio)
+        if isinstance(thickness, Real) and isinstance(ratio, Real) and thickness > 0 and ratio > 0:
+            kw["h_cut"] = preset_h_cut(fidelity, float(thickness), float(ratio))
+    return TissueConfig(**kw)
