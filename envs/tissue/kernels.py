@@ -27,7 +27,7 @@ __all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate
            "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post",
            "contact_summary", "blade_work", "contact_select", "contact_set", "contact_gather",
            "contact_scatter", "contact_account", "contact_phase", "band_solve_many",
-           "max_element_tresca"]
+           "max_element_tresca", "contact_jump"]
 
 
 def edge_normals(verts: np.ndarray) -> np.ndarray:
@@ -1204,3 +1204,22 @@ def max_element_tresca(elements, B_ip, B_ap, dm_ip, dm_ap, u_ip, u_ap, q_ip, q_a
         if tr > best:
             best = tr
     return best
+
+
+@njit(cache=True)
+def contact_jump(S, u, gap, anchor, u_ip, u_ap, has_ap):
+    """Largest displacement change (m) in a step of the solved nodes S (m,) that were in contact
+    before (anchor not NaN) and still are (gap < 0): max |u - u_old| over them, u (m, 3) the new
+    (y, z, x) displacements, u_ip / u_ap the old ones; 0 when there is none."""
+    out = 0.0
+    for i in range(S.shape[0]):
+        k = S[i]
+        if gap[i] >= 0.0 or np.isnan(anchor[k, 0]):
+            continue
+        d = max(abs(u[i, 0] - u_ip[2 * k]), abs(u[i, 1] - u_ip[2 * k + 1]))
+        if has_ap:
+            d = max(d, abs(u[i, 2] - u_ap[k]))
+        else:
+            d = max(d, abs(u[i, 2]))
+        out = max(out, d)
+    return out

@@ -39,7 +39,8 @@ from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_c
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
 from envs.tissue.kernels import (contact_phase, contact_scatter, contact_select, edge_normals,
-                                 gather_compliance, history_rhs, history_step, max_element_tresca)
+                                 gather_compliance, history_rhs, history_step, max_element_tresca,
+                                 contact_jump)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               half_mesh, node_tributary_length, structured_mesh)
@@ -204,23 +205,14 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
-        self.pins = None  # (pin version, B, Cholesky factor of the pin system S, S^-1)
+        # (pin version, B, Cholesky factor of the pin system S, S^-1, pinned plane indices,
+        # their nodes and slots), or (pin version, None) with nothing pinned
+        self.pins = None
         self.pins_seen = -1  # pin version the cached products below were made with
         self.W_S = np.zeros((0, 0))  # condensed compliance last gathered, of the nodes W_nodes
         self.W_nodes = np.zeros(0, dtype=np.int64)
         self.Wf_f = np.zeros(0)  # forces of the last contact solve with W_S, and W_S Wf_f
         self.Wf = np.zeros(0)
-
-
-def node_vectors(S: NDArray[np.int64], u_ip: NDArray[np.float64], u_ap: NDArray[np.float64],
-                 has_ap: bool) -> NDArray[np.float64]:
-    """(m, 3) components (y, z, x) of the nodal vectors u_ip / u_ap at the nodes S (node-major,
-    as in the contact solve)."""
-    out = np.zeros((S.size, 3))
-    out[:, 0], out[:, 1] = u_ip[2 * S], u_ip[2 * S + 1]
-    if has_ap:
-        out[:, 2] = u_ap[S]
-    return out
 
 
 class TissueModel:
@@ -886,19 +878,21 @@ class TissueModel:
         """Hold the uncut part of the cut plane at u_y = 0 in the contact-free prediction (see
         :mod:`envs.tissue.pins`). Returns (u_ip, u_ap, pins) with pins = None or (pinned plane
         indices P, slots of their nodes, B, Cholesky factor of S, forces (|P|, 3))."""
-        P = np.flatnonzero(self._pinned)
-        if P.size == 0:
-            return u_ip, u_ap, None
-        has_ap = bool(self.n_ap)
-        nodes = self._plane[P]
-        slots = self._ensure_cols(fac, nodes)
         if fac.pins is None or fac.pins[0] != self._pin_version:
+            P = np.flatnonzero(self._pinned)
+            if P.size == 0:
+                fac.pins = (self._pin_version, None)
+                return u_ip, u_ap, None
+            nodes = self._plane[P]
+            slots = self._ensure_cols(fac, nodes)  # (a node's slot never changes once made)
             B = plane_pins(P.size)
-            Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, has_ap)
+            Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, bool(self.n_ap))
             factor = constraint_factor(constraint_blocks(Wb, 0, B)[1])
             fac.pins = (self._pin_version, B, factor,
-                        constraint_multipliers(factor, -np.eye(P.size)))  # S^-1
-        _, B, factor, Sinv = fac.pins
+                        constraint_multipliers(factor, -np.eye(P.size)), P, nodes, slots)  # S^-1
+        if fac.pins[1] is None:
+            return u_ip, u_ap, None
+        _, B, factor, Sinv, P, nodes, slots = fac.pins
         # B u is the pinned nodes' u_y, and the multipliers are -S^-1 B u: with the cached
         # S^-1 two small products (a Cholesky solve through scipy costs ~30 us a call)
         forces = np.zeros((P.size, 3))
@@ -957,9 +951,7 @@ class TissueModel:
             # about the blade's travel; one that moved much further jumped to another solution
             # branch (around the sharp edge's apex to the other flank): reject the solution, so
             # that the step is retried in substeps
-            kept = (gap < 0.0) & ~np.isnan(self._anchor[S, 0])
-            jump = (float(np.max(np.abs(u[kept] - node_vectors(S[kept], ip.u, ap.u, has_ap))))
-                    if kept.any() else 0.0)
+            jump = contact_jump(S, u, gap, self._anchor, ip.u, ap.u, has_ap)
             travel = math.hypot(blade_new[0] - self._blade[0], blade_new[1] - self._blade[1])
             limit = travel + abs(blade_new[2] - self._blade[2]) + 3.0 * cfg.h_cut
             if jump > limit:
