@@ -354,12 +354,14 @@ class BladeScene:
         """Set the cutting reaction on the blade: ``force`` (3,) N and ``moment`` (3,) N m about
         the edge, both in project coordinates (x, y, depth), as the FE model reports them.
         Written to ``xfrc_applied`` of the blade body (world frame, at its centre of mass)."""
-        f = _finite_vec("force", force, 3)
-        mo = np.zeros(3) if moment is None else _finite_vec("moment", moment, 3)
-        fw = R_WORLD @ f
-        arm = self.data.site_xpos[self._edge_site] - self.data.xipos[self._blade_id]
-        self.data.xfrc_applied[self._blade_id, :3] = fw
-        self.data.xfrc_applied[self._blade_id, 3:] = R_WORLD @ mo + np.cross(arm, fw)
+        fx, fy, fz = _finite_vec("force", force, 3).tolist()
+        mx, my, mz = (0.0, 0.0, 0.0) if moment is None else _finite_vec("moment", moment, 3).tolist()
+        wx, wy, wz = fx, -fy, -fz  # R_WORLD = diag(1, -1, -1); scalar code: ~3x cheaper here
+        ax, ay, az = (self.data.site_xpos[self._edge_site]
+                      - self.data.xipos[self._blade_id]).tolist()
+        self.data.xfrc_applied[self._blade_id] = (wx, wy, wz, mx + ay * wz - az * wy,
+                                                  -my + az * wx - ax * wz,
+                                                  -mz + ax * wy - ay * wx)
 
     def read_ft(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """F/T sensor reading: (force (3,) N, torque (3,) N m) that the tool exerts ON the mount
@@ -644,6 +646,7 @@ class CoupledBladeTissue:
         ax, ay, az = (float(v) for v in sc._arm)
         Mw = R_WORLD @ self._M
         xfrc = np.empty(6)
+        t_prev = float(d.time)
         for _ in range(self.frame_skip):
             z = -float(d.qpos[qz])
             x = float(d.qpos[qx])
@@ -711,16 +714,22 @@ class CoupledBladeTissue:
                 self.substeps.append((float(d.time), -float(d.qpos[qz]), -float(d.qvel[dz_]),
                                       float(fz), float(d.qpos[qx]), float(d.qvel[dx_]),
                                       float(fx), bool(on)))
-            w = sc.new_warnings()
-            if w:
-                warns += w
-                self.health.fail(f"step {self._step_i}: MuJoCo warning(s) {w}")
-            if not (math.isfinite(d.qpos[qz]) and math.isfinite(d.qvel[dz_])
-                    and math.isfinite(d.qpos[qx]) and math.isfinite(d.qvel[dx_])):
-                self.health.fail(f"step {self._step_i}: non-finite MuJoCo state")
-            if not self.health.ok:
-                sc.set_implicit_stiffness(0.0, 0.0)
-                return self._result(tuple(warns), None)
+            # A bad state (NaN, huge qacc) makes MuJoCo warn and reset the data, time included:
+            # a time that did not advance stops the loop at once; the warning counters (any
+            # warning, resetting or not) are read once per period, after the loop.
+            t_new = float(d.time)
+            if not t_new > t_prev:
+                self.health.fail(f"step {self._step_i}: MuJoCo time did not advance "
+                                 f"({t_prev!r} -> {t_new!r} s): its state was reset")
+                break
+            t_prev = t_new
+        w = sc.new_warnings()
+        if w:
+            warns += w
+            self.health.fail(f"step {self._step_i}: MuJoCo warning(s) {w}")
+        if not self.health.ok:
+            sc.set_implicit_stiffness(0.0, 0.0)
+            return self._result(tuple(warns), None)
         if not sc.state_finite():
             self.health.fail(f"step {self._step_i}: non-finite MuJoCo state")
             sc.set_implicit_stiffness(0.0, 0.0)

@@ -329,8 +329,14 @@ def _mujoco_warns(env, monkeypatch):
     monkeypatch.setattr(env._coupled.scene, "new_warnings", lambda: ["mjWARN_BADQACC"])
 
 
+def _mujoco_blows_up(env, monkeypatch):
+    # a real one: MuJoCo warns (BADQVEL) and silently resets its data, time included
+    env._coupled.scene.data.qvel[:] = np.nan
+
+
 @pytest.mark.parametrize("inject, reason", [(_fe_fails, "FE contact did not converge"),
-                                            (_mujoco_warns, "MuJoCo warning")])
+                                            (_mujoco_warns, "MuJoCo warning"),
+                                            (_mujoco_blows_up, "mjWARN_BADQVEL")])
 def test_unhealthy_simulation_ends_the_episode_with_a_flag(inject, reason, monkeypatch):
     env = BladeCutEnv(fidelity="fast")
     env.reset(seed=0)
