@@ -385,7 +385,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         truncated = not cs.healthy
         # the previous reading goes into the history, then the new one is taken
         if self.force_history:
-            self._history = np.roll(self._history, 1, axis=0)
+            self._history[1:] = self._history[:-1]  # (np.roll costs 10x more)
             self._history[0] = self._measured
         self._measured = self._measure(cs)
         self._prev_action = a
