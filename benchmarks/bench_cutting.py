@@ -33,15 +33,16 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.tissue import TissueModel  # noqa: E402
+from envs.tissue import TissueConfig, TissueModel  # noqa: E402
 from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
 
 SPEED = 0.01
 FLOORS = {"default": (500, 0.05), "fast": (2000, 0.15)}  # the issue's: steps/s, RMS error
 
 
-def full_cut(h_cut: float, dt: float, repeat: int = 3) -> dict:
-    """Press at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone flags, timings.
+def full_cut(cfg: TissueConfig, dt: float, repeat: int = 3) -> dict:
+    """Press ``cfg``'s blade at SPEED to 20 um into the bone; returns depth (m), F_n (N), bone
+    flags, timings.
 
     With ``repeat`` > 0 one untimed cut runs first on the same model, as in an RL process that
     cuts many times (numba loads or compiles each kernel specialization on its first call,
@@ -49,7 +50,6 @@ def full_cut(h_cut: float, dt: float, repeat: int = 3) -> dict:
     timed cuts (each after reset(); the cut is deterministic, so they differ in time only):
     the fastest is reported, the usual way to keep other processes' load out of a timing.
     ``repeat`` = 0: one cold cut (the reference)."""
-    cfg = cutting_config("default", h_cut=h_cut)
     model = TissueModel(cfg)
     if repeat == 0:
         return full_cut_steps(model, dt)
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
     t0 = time.perf_counter()
-    ref = full_cut(args.reference_h, args.reference_dt, repeat=0)
+    ref = full_cut(cutting_config("default", h_cut=args.reference_h), args.reference_dt, repeat=0)
     print(f"reference h = {args.reference_h * 1e3:g} mm, dt = {args.reference_dt * 1e3:g} ms: "
           f"{ref['nodes']} nodes, {time.perf_counter() - t0:.1f} s, bone contact at "
           f"{ref['t_bone']:.4f} s, cut depth {ref['cut'] * 1e3:.3f} mm, energy balance "
@@ -118,10 +118,11 @@ def main(argv=None) -> int:
     print("|" + "---|" * 13)
     results = {}
     for name, fid in FIDELITIES.items():
-        run = full_cut(fid.h_cut, fid.dt, max(1, args.repeat))
+        cfg = cutting_config(name)
+        run = full_cut(cfg, fid.dt, max(1, args.repeat))
         err = errors(run, ref)
         w = run["wall"]
-        print(f"| {name} | {fid.h_cut * 1e3:g} | {fid.dt * 1e3:g} | {run['nodes']} | "
+        print(f"| {name} | {cfg.h_cut * 1e3:g} | {fid.dt * 1e3:g} | {run['nodes']} | "
               f"{1e3 * w.mean():.2f} | {1e3 * np.median(w):.2f} | {1.0 / w.mean():.0f} | "
               f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {100 * err['peak']:.1f}% | "
               f"{100 * err['mean']:.1f}% | {1e3 * err['t_bone']:.1f} | "
