@@ -527,6 +527,7 @@ class TissueModel:
                        stored=0.0, fracture=0.0)
         self._f_tissue_prev = np.zeros(3)
         self._fo_prev = 0.0  # rigid-foundation obstacle force (z), N/m
+        self._pristine = True  # undeformed, no history, never touched (see _advance_pristine)
         self._any_prescribed = False
         self._ap_quiet = True  # the antiplane block has not moved yet (skip its solve)
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
@@ -611,6 +612,7 @@ class TissueModel:
         self._fo_prev = float(state.scalars["fo_prev"])
         self._ap_quiet = bool(state.scalars["ap_quiet"])
         self._any_prescribed = bool(state.scalars["any_prescribed"])
+        self._pristine = False  # (a full step decides again)
 
     # ------------------------------------------------------------------ element removal
     def set_active(self, active: ArrayLike) -> None:
@@ -628,6 +630,7 @@ class TissueModel:
             return
         err0 = self.energies.balance_error
         self._active = act.copy()
+        self._pristine = False
         self._rebuild()
         for blk, KG in ((self._ip, self.KG_ip), (self._ap, self.KG_ap)):
             if blk.n:
@@ -825,6 +828,7 @@ class TissueModel:
         the node is then kept (and counted in ``deferred_releases``) for a later try."""
         self._pinned[j] = False
         self._pin_force[j] = 0.0
+        self._pristine = False
         self._update_surface()
         err0 = self.energies.balance_error
         t = self._time
@@ -998,6 +1002,9 @@ class TissueModel:
             ip.uP[idx[lo]] = val[lo]
             ap.uP[idx[~lo] - self.n_ip] = val[~lo]
             self._any_prescribed = True
+        if (self._pristine and dt > 0.0 and prescribed is None and cfg.blade is not None
+                and pose_new[1] < -(2.0 * cfg.h_cut + abs(pose_new[1] - self._blade[1]))):
+            return self._advance_pristine(dt, pose_new, vx)
         tm = self.timing
         t0 = perf_counter()
         fac = self._factor(dt)
@@ -1127,6 +1134,9 @@ class TissueModel:
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
             self._ap_quiet = not ap.u.any()
+        if self._pristine:
+            self._pristine = not (n_contact or ip.u.any() or (self.n_ap and ap.u.any())
+                                  or self._any_prescribed or self._pz.any())
         self._time += dt
         tm["update"] += perf_counter() - t3
         tm["steps"] += 1
@@ -1147,6 +1157,27 @@ class TissueModel:
             account=dict(self._E))
 
     # ------------------------------------------------------------------ read access
+    def _advance_pristine(self, dt: float, pose_new: NDArray[np.float64], vx: float) -> StepResult:
+        """:meth:`_advance` of an untouched body (zero displacement and history, nothing
+        prescribed) with the blade's edge above the undeformed surface by more than the contact
+        screen's margin (2 h_cut + the step's travel): the step's solution is zero everywhere,
+        so only the blade and the clock move. (An RL episode starts with the blade in the air.)
+        The result equals the full step's; tests compare them."""
+        cfg = self.config
+        self._blade = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
+        self._E["penalty"] = 0.0
+        self._E["stored"] = 0.0
+        self._fo_prev = 0.0
+        self._time += dt
+        self.timing["steps"] += 1
+        z3 = np.zeros(3)
+        return StepResult(
+            time=self._time, force=z3, moment=z3.copy(), contact_length=0.0,
+            tissue_force=z3.copy(), bone_force=z3.copy(), bone_contact=False, n_contact=0,
+            iterations=0, force_per_length=z3.copy(), cut_depth=self.cut_depth,
+            remaining_thickness=cfg.tissue_thickness - float(pose_new[1]), released=0,
+            energy_release_rate=np.zeros(4), friction_force=0.0, account=dict(self._E))
+
     def _stored_bulk(self) -> float:
         """Elastic + Maxwell-spring energy per unit length, J/m."""
         e = 0.0

@@ -147,6 +147,32 @@ def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
     assert np.all(np.isfinite(model.element_stress()))
 
 
+def test_untouched_body_skips_the_solve_with_the_same_result(monkeypatch):
+    """The blade in the air above an untouched body: _advance_pristine moves only the blade and
+    the clock. The results must be those of the full step, bit for bit, on the approach and
+    after the first contact (forced full steps as the reference)."""
+    cfg = cutting_config("fast")
+    calls = []
+    fast_path = TissueModel._advance_pristine
+    monkeypatch.setattr(TissueModel, "_advance_pristine",
+                        lambda self, *a: calls.append(1) or fast_path(self, *a))
+    ref, model = TissueModel(cfg), TissueModel(cfg)
+    z = np.linspace(-3e-3, 0.8e-3, 39)  # 0.1 mm steps: 38 in the air, then pressing
+    for k, zk in enumerate(z[1:]):
+        ref._pristine = False  # always the full step
+        a = ref.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
+        b = model.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
+        for name in ("force", "moment", "tissue_force", "bone_force", "energy_release_rate"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert (a.time, a.cut_depth, a.n_contact, a.remaining_thickness, a.friction_force) == \
+            (b.time, b.cut_depth, b.n_contact, b.remaining_thickness, b.friction_force)
+        assert a.energies == b.energies
+    assert len(calls) >= 20  # the approach took the short path (edge > 2 h_cut above the surface)
+    assert b.n_contact > 0 and -b.force[2] > 1.0  # and the cut was reached and loaded
+    np.testing.assert_array_equal(ref.displacements(), model.displacements())
+    np.testing.assert_array_equal(ref.blade_pose, model.blade_pose)
+
+
 def test_compiled_release_check_equals_the_numpy_tresca():
     """The release check's compiled max Tresca (kernels.max_element_tresca) is the NumPy path's
     TissueModel.tresca(...).max(): the same formulas in another order, so round-off only (1e-12
