@@ -370,6 +370,15 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     pt = np.zeros(m)
     slt = np.zeros(m, dtype=np.bool_)
     Rt = np.zeros((m, 3))
+    u2 = np.empty((m, 3))  # the second-order corrected trial
+    f2 = np.zeros((m, 3))
+    j2 = np.zeros((m, 3, 3))
+    g2 = np.zeros(m)
+    n2 = np.zeros((m, 2))
+    s2 = np.zeros((m, 3))
+    p2 = np.zeros(m)
+    sl2 = np.zeros(m, dtype=np.bool_)
+    R2 = np.zeros((m, 3))
     for it in range(1, max_iter + 1):
         if chord:
             du = -(np.ascontiguousarray(Jinv) @ R.ravel()).reshape(m, 3)
@@ -388,6 +397,42 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
             if chord or r2_t <= (1.0 - 1e-4 * step) * r2 or rn_t <= tol or step < 1e-3:
                 break
+            if step == 1.0:
+                # Second-order correction (the Maratos effect of a curved constraint): a node
+                # sliding round the rounded edge leaves the linearised gap by ~s^2 / 2R for a
+                # slide s, which the stiff penalty turns into a large force error, so the full
+                # step is rejected and Newton creeps by steps of ~sqrt(2 R |g|) (~10 um). Move
+                # each node in contact before and after along its new normal to the gap the
+                # linear model predicted, and keep that point if it passes the test.
+                corrected = False
+                for i in range(m):
+                    u2[i, 0] = ut[i, 0]
+                    u2[i, 1] = ut[i, 1]
+                    u2[i, 2] = ut[i, 2]
+                    if gap[i] < 0.0 and gt[i] < 0.0:
+                        g_lin = gap[i] + nrm[i, 0] * du[i, 0] + nrm[i, 1] * du[i, 1]
+                        dg = g_lin - gt[i]
+                        u2[i, 0] += dg * nt[i, 0]
+                        u2[i, 1] += dg * nt[i, 1]
+                        corrected = True
+                if corrected:
+                    _forces(X, u2, bp, V, NR, r, anc, kn, kt, mu, f2, j2, g2, n2, s2, p2, sl2)
+                    rn2, r22, Wf2 = _residual(u2, u_free, W, f2, R2)
+                    if r22 <= (1.0 - 1e-4) * r2 or rn2 <= tol:
+                        ut[:, :] = u2
+                        ft[:, :] = f2
+                        jt[:, :, :] = j2
+                        gt[:] = g2
+                        nt[:, :] = n2
+                        st[:, :] = s2
+                        pt[:] = p2
+                        slt[:] = sl2
+                        Rt[:, :] = R2
+                        rn_t, r2_t, Wf_t = rn2, r22, Wf2
+                        for i in range(m):
+                            for a in range(3):
+                                du[i, a] = u2[i, a] - u[i, a]
+                        break
             step *= 0.5
         if chord and not (r2_t <= 0.25 * r2 or rn_t <= tol):
             chord = False  # poor contraction: discard this iterate, rebuild the Jacobian
