@@ -644,14 +644,17 @@ class CoupledBladeTissue:
             kx = kz = kb = 0.0
             zc = math.inf
         ax, ay, az = (float(v) for v in sc._arm)
-        Mw = R_WORLD @ self._M
-        xfrc = np.empty(6)
+        Mw0, Mw1, Mw2 = (R_WORLD @ self._M).tolist()
+        # views into MjData / MjModel, fetched once (each attribute access builds a view)
+        qpos, qvel, damping = d.qpos, d.qvel, m.dof_damping
+        xfrc = d.xfrc_applied[bid]
+        damp_z = damp_x = math.nan  # joint damping last written (written only on a change)
         t_prev = float(d.time)
         for _ in range(self.frame_skip):
-            z = -float(d.qpos[qz])
-            x = float(d.qpos[qx])
-            vz = -float(d.qvel[dz_])
-            vx = float(d.qvel[dx_])
+            z = -float(qpos[qz])
+            x = float(qpos[qx])
+            vz = -float(qvel[dz_])
+            vx = float(qvel[dx_])
             fz_t = Fz0 - kz * (z - zn)
             kz_t = kz
             if Fz0 <= 0.0 and fz_t > 0.0:
@@ -679,13 +682,14 @@ class CoupledBladeTissue:
                         fx -= slip_dir * cap
                 # world force (R = diag(1, -1, -1)) and torque about the COM
                 wx, wy, wz = fx, -Fy0, -fz
-                xfrc[0], xfrc[1], xfrc[2] = wx, wy, wz
-                xfrc[3] = Mw[0] + ay * wz - az * wy
-                xfrc[4] = Mw[1] + az * wx - ax * wz
-                xfrc[5] = Mw[2] + ax * wy - ay * wx
-                d.xfrc_applied[bid] = xfrc
-                m.dof_damping[dz_] = h * kzz
-                m.dof_damping[dx_] = h * kxx
+                xfrc[:] = (wx, wy, wz, Mw0 + ay * wz - az * wy, Mw1 + az * wx - ax * wz,
+                           Mw2 + ax * wy - ay * wx)
+                if h * kzz != damp_z:
+                    damp_z = h * kzz
+                    damping[dz_] = damp_z
+                if h * kxx != damp_x:
+                    damp_x = h * kxx
+                    damping[dx_] = damp_x
                 mujoco.mj_step(m, d)
                 if saved is None:
                     break

@@ -53,6 +53,7 @@ bound: ``info["sim_failure"]`` True and the reason in ``info["sim_failure_reason
 
 from __future__ import annotations
 
+import math
 import os
 from collections import OrderedDict
 from dataclasses import replace
@@ -350,11 +351,12 @@ class BladeCutEnv(gym.Env, EzPickle):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        a0, a1 = a.tolist()
+        if not (math.isfinite(a0) and math.isfinite(a1)):
             raise ValueError(f"action must be finite (in [-1, 1]^2), got {a.tolist()!r}")
-        a = np.clip(a, -1.0, 1.0)
-        cs = self._coupled.step(float(a[0]) * self.max_press_speed,
-                                float(a[1]) * self.max_slice_speed)
+        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)  # (np.clip: 10x the cost)
+        a = np.array([a0, a1])
+        cs = self._coupled.step(a0 * self.max_press_speed, a1 * self.max_slice_speed)
         self._cs = cs
         fe = cs.fe
         if fe is not None:
@@ -365,14 +367,14 @@ class BladeCutEnv(gym.Env, EzPickle):
             new_cut = self._cut_depth
         progress = max(new_cut - self._cut_depth, 0.0)
         self._cut_depth = max(new_cut, self._cut_depth)
-        bone_force = float(np.linalg.norm(fe.bone_force)) if fe is not None else 0.0
+        bone_force = math.hypot(*fe.bone_force.tolist()) if fe is not None else 0.0
         self._bone_touched |= cs.bone_contact
         self._terms = {
             "reward_progress": self.progress_weight * progress,
             "reward_bone_contact": -self.bone_contact_weight * float(cs.bone_contact),
             "reward_bone_force": -self.bone_force_weight * bone_force,
             "reward_time": -self.time_weight * self.dt,
-            "reward_ctrl": -self.ctrl_cost_weight * self.dt * float(a @ a),
+            "reward_ctrl": -self.ctrl_cost_weight * self.dt * (a0 * a0 + a1 * a1),
         }
         reward = float(sum(self._terms.values()))
         self._ends = {
@@ -448,7 +450,7 @@ class BladeCutEnv(gym.Env, EzPickle):
             "remaining_thickness": th - cs.depth,
             "bone_depth": th,
             "bone_contact": bool(cs.bone_contact),
-            "bone_force": float(np.linalg.norm(fe.bone_force)) if fe is not None else 0.0,
+            "bone_force": math.hypot(*fe.bone_force.tolist()) if fe is not None else 0.0,
             "true_force": cs.force.copy(),
             "bone_touched": self._bone_touched,
             "is_success": bool(self._uncut <= self.cut_through_margin and not self._bone_touched),
