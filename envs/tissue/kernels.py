@@ -238,22 +238,20 @@ def _residual(u, u_free, W, f, R):
 
 
 @njit(cache=True)
-def _active_matrix(W, jac, A):
-    """The iteration matrix I - W jac restricted to the rows and columns of the nodes A (k,)."""
+def _w_jac(W, jac, A):
+    """(3m, 3k) the columns of W df/du of the nodes A (k,): W[:, 3A..3A+2] jac_A."""
+    n3 = W.shape[0]
     k = A.shape[0]
-    J = np.empty((3 * k, 3 * k))
-    for ia in range(k):
-        for a in range(3):
-            row = 3 * A[ia] + a
-            for ja in range(k):
-                j = A[ja]
-                for c in range(3):
-                    acc = 0.0
-                    for b in range(3):
-                        acc += W[row, 3 * j + b] * jac[j, b, c]
-                    J[3 * ia + a, 3 * ja + c] = -acc
-            J[3 * ia + a, 3 * ia + a] += 1.0
-    return J
+    out = np.empty((n3, 3 * k))
+    for row in range(n3):
+        for ja in range(k):
+            j = A[ja]
+            for c in range(3):
+                acc = 0.0
+                for b in range(3):
+                    acc += W[row, 3 * j + b] * jac[j, b, c]
+                out[row, 3 * ja + c] = acc
+    return out
 
 
 @njit(cache=True)
@@ -275,25 +273,20 @@ def _newton_direction(W, jac, gap, R, want_inverse):
         if want_inverse:
             Jinv = np.eye(3 * m)
         return du, Jinv
-    J = _active_matrix(W, jac, A)
+    WjA = _w_jac(W, jac, A)
+    rows = np.empty(3 * k, dtype=np.int64)
     rhs = np.empty(3 * k)
     for ia in range(k):
         for a in range(3):
+            rows[3 * ia + a] = 3 * A[ia] + a
             rhs[3 * ia + a] = -R[A[ia], a]
+    J = np.eye(3 * k) - WjA[rows]  # (I - W df/du) on the nodes in contact
     if want_inverse:
         M = np.linalg.inv(J)
         duA = M @ rhs
     else:
         duA = np.linalg.solve(J, rhs)
-    g = np.zeros(3 * m)  # jac du on the nodes in contact
-    for ia in range(k):
-        i = A[ia]
-        for b in range(3):
-            acc = 0.0
-            for c in range(3):
-                acc += jac[i, b, c] * duA[3 * ia + c]
-            g[3 * i + b] = acc
-    Wg = W @ g
+    Wg = WjA @ duA  # W jac du
     inside = gap < 0.0
     for i in range(m):
         if not inside[i]:
@@ -305,15 +298,6 @@ def _newton_direction(W, jac, gap, R, want_inverse):
     if want_inverse:
         # column block of A: W_IA jac_A M below M; the other columns: the identity's
         Jinv = np.eye(3 * m)
-        WjA = np.zeros((3 * m, 3 * k))  # W_{:,A} jac_A
-        for row in range(3 * m):
-            for ja in range(k):
-                j = A[ja]
-                for c in range(3):
-                    acc = 0.0
-                    for b in range(3):
-                        acc += W[row, 3 * j + b] * jac[j, b, c]
-                    WjA[row, 3 * ja + c] = acc
         WjAM = WjA @ M
         for ja in range(k):
             for c in range(3):
@@ -331,6 +315,30 @@ def _newton_direction(W, jac, gap, R, want_inverse):
 
 
 @njit(cache=True)
+def _iterate_arrays(m):
+    """Zeroed arrays of a contact iterate of m nodes: f (m, 3), jac (m, 3, 3), gap (m,),
+    nrm (m, 2), sT (m, 3), pn (m,), slip (m,) bool, R (m, 3) (see :func:`_forces`)."""
+    return (np.zeros((m, 3)), np.zeros((m, 3, 3)), np.zeros(m), np.zeros((m, 2)),
+            np.zeros((m, 3)), np.zeros(m), np.zeros(m, dtype=np.bool_), np.zeros((m, 3)))
+
+
+@njit(cache=True)
+def _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, u_s, f_s, jac_s, gap_s, nrm_s, sT_s,
+                  pn_s, slip_s, R_s):
+    """Copy a contact iterate (u_s, ..., R_s: the arrays of :func:`_forces` and the residual)
+    into (u, ..., R) in place."""
+    u[:, :] = u_s
+    f[:, :] = f_s
+    jac[:, :, :] = jac_s
+    gap[:] = gap_s
+    nrm[:, :] = nrm_s
+    sT[:, :] = sT_s
+    pn[:] = pn_s
+    slip[:] = slip_s
+    R[:, :] = R_s
+
+
+@njit(cache=True)
 def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0,
                    have_jinv):
     """Newton iteration of the condensed contact problem (see envs.tissue.contact).
@@ -345,14 +353,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     """
     m = X.shape[0]
     u = u_start.copy()
-    f = np.zeros((m, 3))
-    jac = np.zeros((m, 3, 3))
-    gap = np.zeros(m)
-    nrm = np.zeros((m, 2))
-    sT = np.zeros((m, 3))
-    pn = np.zeros(m)
-    slip = np.zeros(m, dtype=np.bool_)
-    R = np.zeros((m, 3))
+    f, jac, gap, nrm, sT, pn, slip, R = _iterate_arrays(m)
     _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
     rn, r2, Wf = _residual(u, u_free, W, f, R)
     act_prev = gap < 0.0
@@ -361,24 +362,10 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     if rn <= tol and not np.any(act_prev):
         return u, f, gap, nrm, sT, pn, slip, 0, rn, True, Jinv, Wf
     chord = have_jinv and Jinv0.shape[0] == n3
-    ut = np.empty((m, 3))
-    ft = np.zeros((m, 3))
-    jt = np.zeros((m, 3, 3))
-    gt = np.zeros(m)
-    nt = np.zeros((m, 2))
-    st = np.zeros((m, 3))
-    pt = np.zeros(m)
-    slt = np.zeros(m, dtype=np.bool_)
-    Rt = np.zeros((m, 3))
+    ut = np.empty((m, 3))  # the line search's trial
+    ft, jt, gt, nt, st, pt, slt, Rt = _iterate_arrays(m)
     u2 = np.empty((m, 3))  # the second-order corrected trial
-    f2 = np.zeros((m, 3))
-    j2 = np.zeros((m, 3, 3))
-    g2 = np.zeros(m)
-    n2 = np.zeros((m, 2))
-    s2 = np.zeros((m, 3))
-    p2 = np.zeros(m)
-    sl2 = np.zeros(m, dtype=np.bool_)
-    R2 = np.zeros((m, 3))
+    f2, j2, g2, n2, s2, p2, sl2, R2 = _iterate_arrays(m)
     for it in range(1, max_iter + 1):
         if chord:
             du = -(np.ascontiguousarray(Jinv) @ R.ravel()).reshape(m, 3)
@@ -419,15 +406,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
                     _forces(X, u2, bp, V, NR, r, anc, kn, kt, mu, f2, j2, g2, n2, s2, p2, sl2)
                     rn2, r22, Wf2 = _residual(u2, u_free, W, f2, R2)
                     if r22 <= (1.0 - 1e-4) * r2 or rn2 <= tol:
-                        ut[:, :] = u2
-                        ft[:, :] = f2
-                        jt[:, :, :] = j2
-                        gt[:] = g2
-                        nt[:, :] = n2
-                        st[:, :] = s2
-                        pt[:] = p2
-                        slt[:] = sl2
-                        Rt[:, :] = R2
+                        _take_iterate(ut, ft, jt, gt, nt, st, pt, slt, Rt,
+                                      u2, f2, j2, g2, n2, s2, p2, sl2, R2)
                         rn_t, r2_t, Wf_t = rn2, r22, Wf2
                         for i in range(m):
                             for a in range(3):
@@ -437,15 +417,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         if chord and not (r2_t <= 0.25 * r2 or rn_t <= tol):
             chord = False  # poor contraction: discard this iterate, rebuild the Jacobian
             continue
-        u[:, :] = ut
-        f[:, :] = ft
-        jac[:, :, :] = jt
-        gap[:] = gt
-        nrm[:, :] = nt
-        sT[:, :] = st
-        pn[:] = pt
-        slip[:] = slt
-        R[:, :] = Rt
+        _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, ut, ft, jt, gt, nt, st, pt, slt, Rt)
         rn = rn_t
         r2 = r2_t
         Wf = Wf_t
