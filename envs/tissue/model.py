@@ -38,15 +38,13 @@ from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
-from envs.tissue.kernels import (contact_phase, contact_scatter, contact_select, edge_normals,
-                                 gather_compliance, history_rhs, history_step, max_element_tresca,
-                                 contact_jump)
+from envs.tissue.kernels import (contact_jump, contact_phase, contact_scatter, contact_select,
+                                 edge_normals, history_rhs, history_step, max_element_tresca)
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               half_mesh, node_tributary_length, structured_mesh)
 from envs.tissue.solver import SPDSolver, sweep_order
-from envs.tissue.pins import (constraint_blocks, constraint_factor, constraint_multipliers,
-                              plane_pins)
+from envs.tissue.pins import pin_system_inverse
 
 __all__ = ["TissueModel", "StepResult", "Energies", "ModelState", "build_mesh",
            "ContactConvergenceError", "XI_MAX"]
@@ -205,8 +203,8 @@ class _Factor:
         self.W_ip = np.zeros((0, 0))
         self.W_ap = np.zeros((0, 0))
         self.nodes = np.zeros(0, dtype=np.int64)
-        # (pin version, B, Cholesky factor of the pin system S, S^-1, pinned plane indices,
-        # their nodes and slots), or (pin version, None) with nothing pinned
+        # (pin version, S^-1 of the pin system, pinned plane indices, their nodes and slots),
+        # or (pin version, None) with nothing pinned
         self.pins = None
         self.pins_seen = -1  # pin version the cached products below were made with
         self.W_S = np.zeros((0, 0))  # condensed compliance last gathered, of the nodes W_nodes
@@ -881,7 +879,7 @@ class TissueModel:
     def _pin_prediction(self, fac: _Factor, u_ip, u_ap, blade):
         """Hold the uncut part of the cut plane at u_y = 0 in the contact-free prediction (see
         :mod:`envs.tissue.pins`). Returns (u_ip, u_ap, pins) with pins = None or (pinned plane
-        indices P, slots of their nodes, B, Cholesky factor of S, forces (|P|, 3))."""
+        indices P, slots of their nodes, forces (|P|, 3))."""
         if fac.pins is None or fac.pins[0] != self._pin_version:
             P = np.flatnonzero(self._pinned)
             if P.size == 0:
@@ -889,20 +887,15 @@ class TissueModel:
                 return u_ip, u_ap, None
             nodes = self._plane[P]
             slots = self._ensure_cols(fac, nodes)  # (a node's slot never changes once made)
-            B = plane_pins(P.size)
-            Wb = gather_compliance(fac.W_ip, fac.W_ap, slots, bool(self.n_ap))
-            factor = constraint_factor(constraint_blocks(Wb, 0, B)[1])
-            fac.pins = (self._pin_version, B, factor,
-                        constraint_multipliers(factor, -np.eye(P.size)), P, nodes, slots)  # S^-1
+            fac.pins = (self._pin_version, pin_system_inverse(fac.W_ip, slots), P, nodes, slots)
         if fac.pins[1] is None:
             return u_ip, u_ap, None
-        _, B, factor, Sinv, P, nodes, slots = fac.pins
-        # B u is the pinned nodes' u_y, and the multipliers are -S^-1 B u: with the cached
-        # S^-1 two small products (a Cholesky solve through scipy costs ~30 us a call)
+        _, Sinv, P, nodes, slots = fac.pins
+        # the pinned nodes' u_y is B u, and the multipliers are -S^-1 B u
         forces = np.zeros((P.size, 3))
         forces[:, 0] = -(Sinv @ u_ip[2 * nodes])
         u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
-        return u_ip, u_ap, (P, slots, B, factor, forces)
+        return u_ip, u_ap, (P, slots, forces)
 
     def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, pins):
         """Condensed contact solve of one step on the candidates near the blade.
@@ -929,7 +922,7 @@ class TissueModel:
         if pins is None:
             pin_slots, pin_Sinv = self._no_nodes, self._no_jinv
         else:
-            pin_slots, pin_Sinv = pins[1], fac.pins[3]
+            pin_slots, pin_Sinv = pins[1], fac.pins[1]
         if fac.pins_seen != self._pin_version:  # the cached W f products assumed other pins
             fac.W_nodes, fac.Wf_f, fac.pins_seen = self._no_nodes, np.zeros(0), self._pin_version
         attempt, status = 0, 1
@@ -967,7 +960,7 @@ class TissueModel:
             self._jinv, self._jinv_nodes = jinv_new, S
         lam = None
         if pins is not None:
-            lam = pins[4].copy()
+            lam = pins[2].copy()
             lam[:, 0] += lam_c
         return account, iters, u_ip_c, u_ap_c, lam
 
@@ -1037,7 +1030,7 @@ class TissueModel:
         u_ip_new, u_ap_new = preds
         blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
         u_ip_new, u_ap_new, pins = self._pin_prediction(fac, u_ip_new, u_ap_new, blade_new)
-        lam = None if pins is None else pins[4]
+        lam = None if pins is None else pins[2]
         t2 = perf_counter()
         tm["solve"] += t2 - t1
         # ---- contact
