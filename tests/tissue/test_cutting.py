@@ -270,6 +270,23 @@ def test_snapshot_restore_repeats_a_cut_bit_for_bit():
     assert model.cut_depth == 0.0 and model.energies.fracture == 0.0
 
 
+def test_presets_mesh_thinner_tissue_with_8_rows():
+    """A preset's h_cut holds from 8 h_cut of tissue up; thinner tissue gets 8 rows (the
+    coarsest mesh the cutting model accepts), an explicit h_cut is kept, bad names raise."""
+    assert cutting_config("fast").h_cut == 0.625e-3  # 5 mm of tissue: 8 rows exactly
+    assert cutting_config("fast", tissue_thickness=8e-3).h_cut == 0.625e-3
+    assert cutting_config("fast", tissue_thickness=3e-3).h_cut == pytest.approx(0.375e-3, rel=1e-12)
+    assert cutting_config("default", tissue_thickness=3e-3).h_cut == 0.25e-3
+    assert cutting_config("default", tissue_thickness=1.6e-3).h_cut == pytest.approx(0.2e-3, rel=1e-12)
+    assert cutting_config("fast", h_cut=0.5e-3).h_cut == 0.5e-3
+    model = TissueModel(cutting_config("fast", tissue_thickness=3e-3))
+    assert model._plane.size == 8  # the cut plane's tissue nodes above the bone: 8 rows
+    with pytest.raises(ValueError, match="unknown TissueConfig field"):
+        cutting_config("fast", thickness=3e-3)
+    with pytest.raises(ValueError, match="fidelity"):
+        cutting_config("ultra")
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(fracture=FractureConfig(tau_c=1.0), tissue_growth=1.2), "tissue_growth"),
     (dict(fracture=FractureConfig(), h_cut=1e-3), "too coarse"),
