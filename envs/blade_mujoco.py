@@ -489,6 +489,7 @@ class CoupledBladeTissue:
         #: blade speed (m/s) beyond which the run is unhealthy: 10 x the largest command (a
         #: velocity servo cannot drive the blade faster; only a coupling blow-up can)
         self.velocity_bound = 10.0 * float(self.scene.velocity_limit.max())
+        self._v_press_max = float(self.scene.velocity_limit[0])  # servo's largest |v_z|, m/s
         # a priori bound of the foundation/bone contact stiffness (penalty law of the FE model,
         # one node of tributary length h: k = penalty_factor * M * length_x); used until a
         # finite-difference probe has measured the real one
@@ -650,7 +651,24 @@ class CoupledBladeTissue:
         xfrc = d.xfrc_applied[bid]
         damp_z = damp_x = math.nan  # joint damping last written (written only on a change)
         t_prev = float(d.time)
-        for _ in range(self.frame_skip):
+        # Free flight: no load and no tangent from the tissue, no friction, and the bone (or
+        # foundation) farther than twice the period's travel at the larger of the blade's and
+        # the servo's top speed, + 1 mm. Every substep of the loop below would then apply the
+        # same zero load with zero damping, so MuJoCo runs them in one call: the same steps,
+        # bit for bit, without ~13 us of Python per substep.
+        free = (Fx0 == 0.0 and Fy0 == 0.0 and Fz0 == 0.0 and kx == 0.0 and kz == 0.0
+                and Mw0 == 0.0 and Mw1 == 0.0 and Mw2 == 0.0 and not fric
+                and not self.record_substeps
+                and zc + float(qpos[qz]) > 1e-3 + 2.0 * self.frame_skip * h * max(
+                    abs(float(qvel[dz_])), self._v_press_max))
+        if free:
+            xfrc[:] = (0.0, -Fy0, -0.0, Mw0, Mw1, Mw2)  # (the loop's values, signed zeros too)
+            damping[dz_] = damping[dx_] = 0.0
+            mujoco.mj_step(m, d, self.frame_skip)
+            if not float(d.time) > t_prev:
+                self.health.fail(f"step {self._step_i}: MuJoCo time did not advance "
+                                 f"({t_prev!r} -> {float(d.time)!r} s): its state was reset")
+        for _ in range(0 if free else self.frame_skip):
             z = -float(qpos[qz])
             x = float(qpos[qx])
             vz = -float(qvel[dz_])

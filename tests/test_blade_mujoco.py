@@ -350,3 +350,26 @@ def test_pickle_round_trip_continues_identically():
         r1, r2 = c.step(0.01, 0.01), c2.step(0.01, 0.01)
     np.testing.assert_array_equal(r1.force, r2.force)
     assert r1.depth == r2.depth and r1.x == r2.x
+
+
+def test_free_flight_period_runs_in_one_mujoco_call_with_the_same_result(monkeypatch):
+    """A period with no tissue load and the bone out of reach runs MuJoCo's substeps in one
+    call (mj_step with nstep); recording substeps forces the per-substep loop, which must give
+    the same states bit for bit, from the approach in the air through the first contact."""
+    from envs import blade_mujoco
+    from envs.tissue.presets import cutting_config
+
+    calls = []
+    real = mujoco.mj_step
+    monkeypatch.setattr(blade_mujoco.mujoco, "mj_step",
+                        lambda m, d, nstep=1: calls.append(nstep) or real(m, d, nstep))
+    cfg = cutting_config("fast")
+    batched, looped = CoupledBladeTissue(cfg), CoupledBladeTissue(cfg)
+    looped.record_substeps = True
+    for k in range(30):  # 20 mm/s with slicing: 1 mm of air, then into the tissue
+        a, b = batched.step(0.02, 0.01), looped.step(0.02, 0.01)
+        assert (a.time, a.depth, a.x) == (b.time, b.depth, b.x)
+        for name in ("velocity", "force", "ft_force", "ft_torque", "actuator_force"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert calls.count(batched.frame_skip) >= 3  # the air periods were batched
+    assert a.fe.n_contact > 0 and a.force[2] < -1.0  # and the cut was reached
