@@ -756,7 +756,7 @@ class CoupledBladeTissue:
             self.health.fail(f"step {self._step_i}: non-finite MuJoCo state")
             sc.set_implicit_stiffness(0.0, 0.0)
             return self._result(tuple(warns), None)
-        vmax = float(np.max(np.abs(sc.velocity)))
+        vmax = max(abs(float(qvel[dz_])), abs(float(qvel[dx_])))  # (= max |sc.velocity|)
         if vmax > self.velocity_bound:
             self.health.fail(f"step {self._step_i}: blade speed {vmax:.3g} m/s exceeds "
                              f"velocity_bound {self.velocity_bound:.3g} m/s")
@@ -772,11 +772,13 @@ class CoupledBladeTissue:
             self.health.fail(f"step {self._step_i}: FE contact did not converge ({err})")
             sc.set_implicit_stiffness(0.0, 0.0)
             return self._result(tuple(warns), None)
-        if not (np.all(np.isfinite(res.force)) and np.all(np.isfinite(res.moment))):
+        fm = res.force.tolist() + res.moment.tolist()  # (scalar checks: ~5x cheaper here)
+        if not all(math.isfinite(v) for v in fm):
             self.health.fail(f"step {self._step_i}: non-finite FE force")
             return self._result(tuple(warns), res)
-        if np.linalg.norm(res.force) > self.force_bound:
-            self.health.fail(f"step {self._step_i}: |force| {np.linalg.norm(res.force):.3g} N "
+        f_abs = math.hypot(*fm[:3])
+        if f_abs > self.force_bound:
+            self.health.fail(f"step {self._step_i}: |force| {f_abs:.3g} N "
                              f"exceeds force_bound {self.force_bound:.3g} N")
         # ---- 3. tangents, new reaction, sensors
         self._update_tangent(res, dq, snap, q, vel)
