@@ -1149,7 +1149,6 @@ class TissueModel:
             energy_release_rate=np.zeros(4), friction_force=float(ft_new.sum()) * sym * cfg.length_x,
             account=dict(self._E))
 
-    # ------------------------------------------------------------------ read access
     def _advance_pristine(self, dt: float, pose_new: NDArray[np.float64], vx: float) -> StepResult:
         """:meth:`_advance` of an untouched body (zero displacement and history, nothing
         prescribed) with the blade's edge above the undeformed surface by more than the contact
@@ -1171,6 +1170,7 @@ class TissueModel:
             remaining_thickness=cfg.tissue_thickness - float(pose_new[1]), released=0,
             energy_release_rate=np.zeros(4), friction_force=0.0, account=dict(self._E))
 
+    # ------------------------------------------------------------------ read access
     def _stored_bulk(self) -> float:
         """Elastic + Maxwell-spring energy per unit length, J/m."""
         e = 0.0
