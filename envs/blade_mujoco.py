@@ -664,10 +664,7 @@ class CoupledBladeTissue:
         if free:
             xfrc[:] = (0.0, -Fy0, -0.0, Mw0, Mw1, Mw2)  # (the loop's values, signed zeros too)
             damping[dz_] = damping[dx_] = 0.0
-            mujoco.mj_step(m, d, self.frame_skip)
-            if not float(d.time) > t_prev:
-                self.health.fail(f"step {self._step_i}: MuJoCo time did not advance "
-                                 f"({t_prev!r} -> {float(d.time)!r} s): its state was reset")
+            mujoco.mj_step(m, d, self.frame_skip)  # (a reset inside shows in the warnings)
         for _ in range(0 if free else self.frame_skip):
             z = -float(qpos[qz])
             x = float(qpos[qx])

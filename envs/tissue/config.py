@@ -13,7 +13,12 @@ import numpy as np
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 
 __all__ = ["BladeConfig", "FractureConfig", "TissueConfig", "PRESSING_GRADING", "PRESSING_H_CUT",
-           "pressing_config"]
+           "pressing_config", "ROWS_MIN"]
+
+#: element rows a cut must cross at least (the bound h_cut * depth_ratio <= tissue_thickness /
+#: ROWS_MIN of a cuttable TissueConfig): cut depth, bone approach and the crack front's energy
+#: release rate resolved
+ROWS_MIN = 8
 
 
 def _pos(name: str, v: float, allow_zero: bool = False) -> float:
@@ -220,13 +225,13 @@ class TissueConfig:
             if self.tissue_growth != 1.0:
                 raise ValueError("fracture needs uniform tissue rows along the cut path "
                                  f"(tissue_growth = 1), got tissue_growth={self.tissue_growth!r}")
-            bound = self.tissue_thickness / 8.0
+            bound = self.tissue_thickness / ROWS_MIN
             if self.h_cut * self.depth_ratio > bound * (1.0 + 1e-9):
                 raise ValueError(
                     f"h_cut * depth_ratio = {self.h_cut * self.depth_ratio!r} m is too coarse for "
-                    f"cutting: it must be <= tissue_thickness / 8 = {bound!r} m (the cut must "
-                    "cross at least 8 element rows for the cut depth, the bone approach and the "
-                    "crack-front energy release rate to be resolved)")
+                    f"cutting: it must be <= tissue_thickness / {ROWS_MIN} = {bound!r} m (the cut "
+                    f"must cross at least {ROWS_MIN} element rows for the cut depth, the bone "
+                    "approach and the crack-front energy release rate to be resolved)")
             if self.cut_y is not None and abs(self.cut_y - 0.5 * self.width) > 1e-9 * self.width:
                 raise ValueError("fracture needs the cut plane at mid-width (cut_y None or "
                                  "width / 2): the cut model meshes one symmetric half")

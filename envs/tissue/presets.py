@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from numbers import Real
 
-from envs.tissue.config import BladeConfig, FractureConfig, TissueConfig
+from envs.tissue.config import ROWS_MIN, BladeConfig, FractureConfig, TissueConfig
 
 __all__ = ["Fidelity", "FIDELITIES", "ROWS_MIN", "preset_h_cut", "cutting_config", "CUTTING_BLADE"]
 
@@ -25,7 +25,6 @@ CUTTING_BLADE = BladeConfig(kind="wedge", angle_deg=30.0, edge_radius=25e-6, thi
 
 
 _DEFAULTS = TissueConfig()
-ROWS_MIN = 8  # element rows the cut must cross (TissueConfig's bound on h_cut)
 
 
 @dataclass(frozen=True)
