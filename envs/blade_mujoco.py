@@ -54,6 +54,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from envs.coupling_kernels import (MUJOCO_C, RECORD_COLUMNS, STATE_SIG, TIME_SIG,
+                                   linearised_substeps)
 from envs.tissue import ContactConvergenceError, StepResult, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, outline, signed_distance
 from envs.tissue.mesh import BONE, boundary_edges
@@ -94,6 +96,19 @@ def _finite_vec(name: str, v: ArrayLike, n: int) -> NDArray[np.float64]:
     if a.shape != (n,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
     return a
+
+
+def _finite_scalars(name: str, v, n: int) -> list[float]:
+    """The ``n`` real numbers ``v`` (a sequence or array) as Python floats: the per-step
+    checks in scalar code (~5x cheaper than :func:`_finite_vec` there); ValueError naming
+    ``name`` otherwise."""
+    try:
+        out = [float(x) for x in np.reshape(v, -1).tolist()]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n} real numbers, got {v!r}") from None
+    if len(out) != n or not all(map(math.isfinite, out)):
+        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+    return out
 
 
 def _pos_float(name: str, v, allow_none: bool = False):
@@ -199,10 +214,18 @@ class BladeScene:
         self.moving_mass = (
             float(m.body_subtreemass[m.body("carriage_x").id] + m.dof_armature[self._dx]),
             float(m.body_subtreemass[m.body("mount_z").id] + m.dof_armature[self._dz]))
+        # fixed once compiled (the coupling's scheme and bounds are built on them)
+        self._h = float(m.opt.timestep)
+        self._force_limit = (float(m.actuator_forcerange[self._az, 1]),
+                             float(m.actuator_forcerange[self._ax, 1]))
+        self._velocity_limit = (float(m.actuator_ctrlrange[self._az, 1]),
+                                float(m.actuator_ctrlrange[self._ax, 1]))
+        self._warn_number = self.data.warning.number  # (a view of MjData's counters)
         self._warn_seen = np.zeros(len(self.data.warning), dtype=np.int64)
         self.reset()
         # the blade only translates: the arm from its centre of mass to the edge is constant
         self._arm = (self.data.site_xpos[self._edge_site] - self.data.xipos[self._blade_id]).copy()
+        self._arm_world = tuple(self._arm.tolist())
 
     # ------------------------------------------------------------------ building
     def _edit_spec(self, spec: mujoco.MjSpec, h, gravcomp: bool, force_limit, kv) -> None:
@@ -283,20 +306,18 @@ class BladeScene:
     # ------------------------------------------------------------------ state
     @property
     def timestep(self) -> float:
-        """MuJoCo substep h, s."""
-        return float(self.model.opt.timestep)
+        """MuJoCo substep h, s (fixed at construction)."""
+        return self._h
 
     @property
     def force_limit(self) -> NDArray[np.float64]:
         """(2,) servo force limits (F_z, F_x), N."""
-        fr = self.model.actuator_forcerange
-        return np.array([fr[self._az, 1], fr[self._ax, 1]])
+        return np.array(self._force_limit)
 
     @property
     def velocity_limit(self) -> NDArray[np.float64]:
         """(2,) servo command ranges (v_z max, v_x max) in project sign, m/s."""
-        cr = self.model.actuator_ctrlrange
-        return np.array([cr[self._az, 1], cr[self._ax, 1]])
+        return np.array(self._velocity_limit)
 
     def reset(self, depth: float | None = None, x: float = 0.0) -> None:
         """Reset MuJoCo to rest with the edge at ``depth`` (m, project z; default the FE
@@ -311,7 +332,7 @@ class BladeScene:
         self.data.qpos[self._qx] = xx
         self.model.dof_damping[[self._dz, self._dx]] = 0.0
         mujoco.mj_forward(self.model, self.data)
-        self._warn_seen[:] = np.asarray(self.data.warning.number, dtype=np.int64)
+        self._warn_seen[:] = self._warn_number
 
     @property
     def depth(self) -> float:
@@ -331,7 +352,8 @@ class BladeScene:
     @property
     def velocity(self) -> NDArray[np.float64]:
         """(3,) blade velocity in project coordinates (v_x, v_y = 0, v_z = d depth/dt), m/s."""
-        return np.array([float(self.data.qvel[self._dx]), 0.0, float(-self.data.qvel[self._dz])])
+        v = self.data.qvel.tolist()
+        return np.array([v[self._dx], 0.0, -v[self._dz]])
 
     @property
     def edge_world(self) -> NDArray[np.float64]:
@@ -341,24 +363,34 @@ class BladeScene:
     def set_command(self, v_z: float, v_x: float) -> None:
         """Commanded blade velocities in project sign: v_z > 0 presses deeper, v_x slices; m/s.
         Values beyond :attr:`velocity_limit` are clipped by MuJoCo's ctrlrange."""
-        v = _finite_vec("command (v_z, v_x)", [v_z, v_x], 2)
-        self.data.ctrl[self._az] = -v[0]  # world z is up
-        self.data.ctrl[self._ax] = v[1]
+        try:
+            vz, vx = float(v_z), float(v_x)
+        except (TypeError, ValueError):
+            raise ValueError(f"command (v_z, v_x) must be 2 real numbers, got {(v_z, v_x)!r}") from None
+        if not (math.isfinite(vz) and math.isfinite(vx)):
+            raise ValueError(f"command (v_z, v_x) must be 2 finite numbers, got {(v_z, v_x)!r}")
+        ctrl = self.data.ctrl
+        ctrl[self._az] = -vz  # world z is up
+        ctrl[self._ax] = vx
 
     def actuator_force(self) -> NDArray[np.float64]:
         """(2,) servo forces on the blade in project sign (F_z along depth, F_x), N."""
-        f = self.data.actuator_force
-        return np.array([-float(f[self._az]), float(f[self._ax])])
+        f = self.data.actuator_force.tolist()
+        return np.array([-f[self._az], f[self._ax]])
 
     def apply_cut_load(self, force: ArrayLike, moment: ArrayLike | None = None) -> None:
         """Set the cutting reaction on the blade: ``force`` (3,) N and ``moment`` (3,) N m about
         the edge, both in project coordinates (x, y, depth), as the FE model reports them.
         Written to ``xfrc_applied`` of the blade body (world frame, at its centre of mass)."""
-        fx, fy, fz = _finite_vec("force", force, 3).tolist()
-        mx, my, mz = (0.0, 0.0, 0.0) if moment is None else _finite_vec("moment", moment, 3).tolist()
+        fx, fy, fz = _finite_scalars("force", force, 3)
+        mx, my, mz = (0.0, 0.0, 0.0) if moment is None else _finite_scalars("moment", moment, 3)
+        self._write_cut_load(fx, fy, fz, mx, my, mz)
+
+    def _write_cut_load(self, fx: float, fy: float, fz: float, mx: float, my: float,
+                        mz: float) -> None:
+        """:meth:`apply_cut_load` of checked, finite components (the coupling's own call)."""
         wx, wy, wz = fx, -fy, -fz  # R_WORLD = diag(1, -1, -1); scalar code: ~3x cheaper here
-        ax, ay, az = (self.data.site_xpos[self._edge_site]
-                      - self.data.xipos[self._blade_id]).tolist()
+        ax, ay, az = self._arm_world
         self.data.xfrc_applied[self._blade_id] = (wx, wy, wz, mx + ay * wz - az * wy,
                                                   -my + az * wx - ax * wz,
                                                   -mz + ax * wy - ay * wx)
@@ -370,16 +402,17 @@ class BladeScene:
         sd = self.data.sensordata
         # MuJoCo's force/torque sensors report the parent-on-child interaction in the site
         # frame (= world axes here); the tool-on-mount load is its negative.
-        fw = -sd[self._s_force:self._s_force + 3]
-        tw = -sd[self._s_torque:self._s_torque + 3]
-        return world_to_project(fw).copy(), world_to_project(tw).copy()
+        fx, fy, fz = sd[self._s_force:self._s_force + 3].tolist()
+        tx, ty, tz = sd[self._s_torque:self._s_torque + 3].tolist()
+        # -R_WORLD v, R_WORLD = diag(1, -1, -1) (scalar code: ~4x cheaper than world_to_project)
+        return np.array([-fx, fy, fz]), np.array([-tx, ty, tz])
 
     def set_implicit_stiffness(self, k_z: float, k_x: float) -> None:
         """Tangent stiffness (N/m, >= 0) of the external load along depth and slicing, to be
         integrated implicitly in the next substep (joint damping h k, see module docstring)."""
-        h = self.timestep
-        self.model.dof_damping[self._dz] = h * max(float(k_z), 0.0)
-        self.model.dof_damping[self._dx] = h * max(float(k_x), 0.0)
+        h, damping = self._h, self.model.dof_damping
+        damping[self._dz] = h * max(float(k_z), 0.0)
+        damping[self._dx] = h * max(float(k_x), 0.0)
 
     def mj_step(self) -> None:
         """One MuJoCo substep."""
@@ -392,19 +425,18 @@ class BladeScene:
     def new_warnings(self) -> list[str]:
         """Names of MuJoCo warnings raised since the last call (or reset); MuJoCo does not raise
         on a blow-up (it warns and may silently reset the state), so callers must check."""
-        n = np.asarray(self.data.warning.number, dtype=np.int64)
-        if not np.any(n > self._warn_seen):
+        if self._warn_number.tolist() == self._warn_seen.tolist():  # (the common case, ~1 us)
             return []
+        n = np.asarray(self._warn_number, dtype=np.int64)
         out = [mujoco.mjtWarning(i).name for i in np.flatnonzero(n > self._warn_seen)]
         self._warn_seen[:] = n
         return out
 
     def state_finite(self) -> bool:
         """True if qpos, qvel, qacc, actuator forces and sensors are all finite."""
-        d = self.data
-        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
-                    and np.isfinite(d.qacc).all() and np.isfinite(d.actuator_force).all()
-                    and np.isfinite(d.sensordata).all())
+        d = self.data  # (a handful of numbers: scalar code is ~5x cheaper than np.isfinite)
+        return all(map(math.isfinite, d.qpos.tolist() + d.qvel.tolist() + d.qacc.tolist()
+                       + d.actuator_force.tolist() + d.sensordata.tolist()))
 
 
 # ============================================================================== coupling
@@ -483,6 +515,7 @@ class CoupledBladeTissue:
         self.scene = BladeScene(config, timestep=timestep, **scene_kwargs)
         self.config = config
         self.frame_skip = fs
+        self._T = fs * self.scene.timestep
         self.fe = model if model is not None else TissueModel(config)
         self.force_bound = (_pos_float("force_bound", force_bound) if force_bound is not None
                             else 50.0 * float(self.scene.force_limit.max()))
@@ -513,13 +546,16 @@ class CoupledBladeTissue:
         self._probe_dx = 1e-8  # m, finite-difference probe of dF_x/dx on bone (stick spring)
         self._probe_plan = (False, False)
         self._last_nsub = 1
+        # work arrays of the compiled substep loop: its record, and the state it saves
+        self._record = np.zeros((fs, RECORD_COLUMNS))
+        self._state = np.zeros(mujoco.mj_stateSize(self.scene.model, STATE_SIG))
         self.reset()
 
     # ------------------------------------------------------------------ properties
     @property
     def control_period(self) -> float:
         """T = frame_skip * h, s."""
-        return self.frame_skip * self.scene.timestep
+        return self._T
 
     @property
     def healthy(self) -> bool:
@@ -550,7 +586,7 @@ class CoupledBladeTissue:
         self._reprobe = False
         self._n_contact = 0
         self._bone_n = False
-        self._geo_active: NDArray[np.bool_] | None = None
+        self._geo_version = -1  # the FE active-set version _geo_zc belongs to
         self.substeps = []
         if not hasattr(self, "_profile"):
             b = self.config.blade
@@ -575,10 +611,10 @@ class CoupledBladeTissue:
         if not cfg.has_bone:
             return float(cfg.tissue_thickness)
         fe = self.fe
-        act = fe.active
-        key = act.tobytes()
+        key = fe.active_version
         cache = getattr(self, "_bone_nodes_cache", None)
         if cache is None or cache[0] != key:
+            act = fe.active
             edges = boundary_edges(fe.mesh.elements, act)
             bnodes = np.unique(edges.ravel())
             bone_nodes = np.zeros(fe.n_nodes, dtype=bool)
@@ -614,9 +650,9 @@ class CoupledBladeTissue:
             return self._result((), self._last_fe)
         warns: list[str] = []
         self._step_i += 1
-        # ---- 1. MuJoCo substeps with the linearised reaction, stiffness implicit.
-        # Hot loop in plain floats (the blade only translates, so the COM-to-edge arm is
-        # constant). Three parts:
+        # ---- 1. MuJoCo substeps with the linearised reaction, stiffness implicit
+        # (envs.coupling_kernels.linearised_substeps; the blade only translates, so the
+        # COM-to-edge arm is constant). Three parts:
         #  * tissue, linearised: F_t,n - K (q - q_n); F_z never changes sign (the tissue cannot
         #    pull the blade in);
         #  * bone normal: a unilateral spring -k_b (z - z_c);
@@ -630,118 +666,33 @@ class CoupledBladeTissue:
         m, d = sc.model, sc.data
         qz, qx, dz_, dx_, bid = sc._qz, sc._qx, sc._dz, sc._dx, sc._blade_id
         h = sc.timestep
-        Fb = self._F_bone if self.implicit else np.zeros(3)
-        Fx0, Fy0, Fz0 = (float(v) for v in (self._F - Fb))
-        kx, kz = float(self._k[0]), float(self._k[1])
-        xn, zn = float(self._q_n[0]), float(self._q_n[1])
+        Fb = self._F_bone.tolist() if self.implicit else [0.0, 0.0, 0.0]
+        F = self._F.tolist()
+        Fx0, Fy0, Fz0 = F[0] - Fb[0], F[1] - Fb[1], F[2] - Fb[2]
+        kx, kz = self._k.tolist()
+        xn, zn = self._q_n.tolist()
         zc, kb = float(self._z_c), float(self._k_b)
         # (the FE's rigid foundation is a frictionless obstacle: no friction part there)
         fric = (self.implicit and self._bone_n and self.config.slicing and self.config.has_bone
                 and self._k_t > 0.0)
         kt = float(self._k_t)
-        cap = float(self.config.blade.mu * abs(Fb[2])) if fric else 0.0
-        xa = xn + float(Fb[0]) / kt if fric else 0.0  # anchor reproducing F_b,x,n at x_n
+        cap = self.config.blade.mu * abs(Fb[2]) if fric else 0.0
+        xa = xn + Fb[0] / kt if fric else 0.0  # anchor reproducing F_b,x,n at x_n
         if not self.implicit:
             kx = kz = kb = 0.0
             zc = math.inf
-        ax, ay, az = (float(v) for v in sc._arm)
-        Mw0, Mw1, Mw2 = (R_WORLD @ self._M).tolist()
-        # views into MjData / MjModel, fetched once (each attribute access builds a view)
-        qpos, qvel, damping = d.qpos, d.qvel, m.dof_damping
-        xfrc = d.xfrc_applied[bid]
-        damp_z = damp_x = math.nan  # joint damping last written (written only on a change)
-        t_prev = float(d.time)
-        # Free flight: no load and no tangent from the tissue, no friction, and the bone (or
-        # foundation) farther than twice the period's travel at the larger of the blade's and
-        # the servo's top speed, + 1 mm. Every substep of the loop below would then apply the
-        # same zero load with zero damping, so MuJoCo runs them in one call: the same steps,
-        # bit for bit, without ~13 us of Python per substep.
-        free = (Fx0 == 0.0 and Fy0 == 0.0 and Fz0 == 0.0 and kx == 0.0 and kz == 0.0
-                and Mw0 == 0.0 and Mw1 == 0.0 and Mw2 == 0.0 and not fric
-                and not self.record_substeps
-                and zc + float(qpos[qz]) > 1e-3 + 2.0 * self.frame_skip * h * max(
-                    abs(float(qvel[dz_])), self._v_press_max))
-        if free:
-            xfrc[:] = (0.0, -Fy0, -0.0, Mw0, Mw1, Mw2)  # (the loop's values, signed zeros too)
-            damping[dz_] = damping[dx_] = 0.0
-            mujoco.mj_step(m, d, self.frame_skip)  # (a reset inside shows in the warnings)
-        for _ in range(0 if free else self.frame_skip):
-            z = -float(qpos[qz])
-            x = float(qpos[qx])
-            vz = -float(qvel[dz_])
-            vx = float(qvel[dx_])
-            fz_t = Fz0 - kz * (z - zn)
-            kz_t = kz
-            if Fz0 <= 0.0 and fz_t > 0.0:
-                fz_t = kz_t = 0.0
-            fx_t = Fx0 - kx * (x - xn)
-            on = z + h * vz > zc
-            near = zc - z < max(1e-4, 4.0 * h * abs(vz))
-            stick = True
-            if fric:
-                trial = -kt * (x + h * vx - xa)
-                stick = abs(trial) <= cap
-                slip_dir = 1.0 if trial < 0.0 else -1.0  # sign of the slip (x - x_a) direction
-            saved = (d.qpos.copy(), d.qvel.copy(), d.time) if (near or fric) else None
-            for _attempt in range(3):
-                fz, kzz = fz_t, kz_t
-                if on:
-                    fz -= kb * (z - zc)
-                    kzz += kb
-                fx, kxx = fx_t, kx
-                if fric:
-                    if stick:
-                        fx -= kt * (x - xa)
-                        kxx += kt
-                    else:
-                        fx -= slip_dir * cap
-                # world force (R = diag(1, -1, -1)) and torque about the COM
-                wx, wy, wz = fx, -Fy0, -fz
-                xfrc[:] = (wx, wy, wz, Mw0 + ay * wz - az * wy, Mw1 + az * wx - ax * wz,
-                           Mw2 + ax * wy - ay * wx)
-                if h * kzz != damp_z:
-                    damp_z = h * kzz
-                    damping[dz_] = damp_z
-                if h * kxx != damp_x:
-                    damp_x = h * kxx
-                    damping[dx_] = damp_x
-                mujoco.mj_step(m, d)
-                if saved is None:
-                    break
-                ok = (not near) or on == (-float(d.qpos[qz]) > zc)
-                if fric:
-                    el = -kt * (float(d.qpos[qx]) - xa)  # elastic trial force at the end
-                    if stick:
-                        ok_x = abs(el) <= cap * (1.0 + 1e-12)
-                    else:  # slipping: the elastic trial must exceed the cap the same way
-                        ok_x = -slip_dir * el >= cap * (1.0 - 1e-12)
-                    if not ok_x:
-                        stick = not stick
-                        slip_dir = 1.0 if el < 0.0 else -1.0
-                else:
-                    ok_x = True
-                if ok and ok_x:
-                    break
-                if not ok:
-                    on = not on
-                d.qpos[:], d.qvel[:] = saved[0], saved[1]
-                d.time = saved[2]
-                self.contact_redos += 1
-            if fric and not stick:  # the anchor follows the slip
-                xa = float(d.qpos[qx]) + slip_dir * cap / kt
-            if self.record_substeps:
-                self.substeps.append((float(d.time), -float(d.qpos[qz]), -float(d.qvel[dz_]),
-                                      float(fz), float(d.qpos[qx]), float(d.qvel[dx_]),
-                                      float(fx), bool(on)))
-            # A bad state (NaN, huge qacc) makes MuJoCo warn and reset the data, time included:
-            # a time that did not advance stops the loop at once; the warning counters (any
-            # warning, resetting or not) are read once per period, after the loop.
-            t_new = float(d.time)
-            if not t_new > t_prev:
-                self.health.fail(f"step {self._step_i}: MuJoCo time did not advance "
-                                 f"({t_prev!r} -> {t_new!r} s): its state was reset")
-                break
-            t_prev = t_new
+        Mw = R_WORLD @ self._M
+        rec = self._record
+        n_done, redos, status = linearised_substeps(
+            *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
+            d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
+            Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state, STATE_SIG, TIME_SIG, rec)
+        self.contact_redos += redos
+        if self.record_substeps:
+            self.substeps += [(*r[:7], bool(r[7])) for r in rec[:n_done].tolist()]
+        if status == 2:
+            self.health.fail(f"step {self._step_i}: MuJoCo time did not advance in substep "
+                             f"{n_done}: its state was reset")
         w = sc.new_warnings()
         if w:
             warns += w
@@ -753,12 +704,12 @@ class CoupledBladeTissue:
             self.health.fail(f"step {self._step_i}: non-finite MuJoCo state")
             sc.set_implicit_stiffness(0.0, 0.0)
             return self._result(tuple(warns), None)
-        vmax = max(abs(float(qvel[dz_])), abs(float(qvel[dx_])))  # (= max |sc.velocity|)
+        vmax = max(abs(float(d.qvel[dz_])), abs(float(d.qvel[dx_])))  # (= max |sc.velocity|)
         if vmax > self.velocity_bound:
             self.health.fail(f"step {self._step_i}: blade speed {vmax:.3g} m/s exceeds "
                              f"velocity_bound {self.velocity_bound:.3g} m/s")
         # ---- 2. one FE step to the pose MuJoCo reached, period-mean velocity
-        T = self.control_period
+        T = self._T
         q = np.array([sc.x, sc.depth])
         dq = q - self._q_n
         vel = (dq[0] / T if self.config.slicing else 0.0, 0.0, dq[1] / T)
@@ -794,7 +745,7 @@ class CoupledBladeTissue:
             self._F_bone = np.zeros(3)
             self._z_c = self._geo_contact_depth()
         self._last_fe = res
-        sc.apply_cut_load(self._F, self._M)
+        sc._write_cut_load(*fm)
         sc.set_implicit_stiffness(0.0, 0.0)
         sc.forward()
         return self._result(tuple(warns), res)
@@ -845,12 +796,12 @@ class CoupledBladeTissue:
         """Cached :meth:`_contact_depth_geometric`: recomputed when the active element set
         changed, or when the blade is within reach of the bone (5 periods at the maximum
         pressing speed + 0.5 mm), where the bone surface's small deflection matters."""
-        act = self.fe.active
-        reach = 5.0 * float(self.scene.velocity_limit[0]) * self.control_period + 0.5e-3
-        if (self._geo_active is None or not np.array_equal(act, self._geo_active)
-                or (np.isfinite(self._geo_zc) and self._geo_zc - self.scene.depth < reach)):
+        version = self.fe.active_version
+        reach = 5.0 * self._v_press_max * self._T + 0.5e-3
+        if (version != self._geo_version
+                or (math.isfinite(self._geo_zc) and self._geo_zc - self.scene.depth < reach)):
             self._geo_zc = self._contact_depth_geometric()
-            self._geo_active = act
+            self._geo_version = version
         return self._geo_zc
 
     def _fe_advance(self, T: float, z0: float, z: float, vel, n: int) -> StepResult:
@@ -868,8 +819,11 @@ class CoupledBladeTissue:
         stick spring k_t = d F_b,x / dx when on bone with slicing on, until a sticking contact
         has measured it (at most 5 tries; prior friction_stiffness_ratio * k_b). A secant of
         F_x lagging by a period cannot follow Coulomb stick/slip: it gave +-mu F_n chatter."""
-        near = bool(np.isfinite(self._z_c) and self.scene.depth > self._z_c - 1e-6)
+        near = math.isfinite(self._z_c) and self.scene.depth > self._z_c - 1e-6
         need_z = near and (not self._k_b_measured or self._reprobe)
+        if not (need_z or self._bone_n):  # (the common case: no probe of either kind)
+            self._probe_plan = (False, False)
+            return False
         # (pure pressing with no slicing command and no friction force needs no x tangent)
         sliding_or_loaded = (self.scene.data.ctrl[self.scene._ax] != 0.0
                              or self._F[0] != 0.0 or abs(self.scene.velocity[0]) > 1e-9)
@@ -881,20 +835,22 @@ class CoupledBladeTissue:
 
     def _update_tangent(self, res: StepResult, dq, snap, q, vel) -> None:
         """Secant update of the tissue tangent, FD probe of the bone stiffness."""
-        F_t_new = res.force - res.bone_force
-        F_t_old = self._F - self._F_bone
+        # (scalar code on the 3-vectors: ~5x cheaper than NumPy here)
+        (fx, _, fz), (bx, _, bz) = res.force.tolist(), res.bone_force.tolist()
+        (fx0, _, fz0), (bx0, _, bz0) = self._F.tolist(), self._F_bone.tolist()
+        dqx, dqz = dq.tolist()
         # secant over the period; only when the blade moved >= dq_min (else relaxation at a
         # fixed pose would be read as stiffness). Depth: the tissue part (the bone has its
         # spring), capped by the tissue's penalty stiffness. Slicing: the whole F_x (friction
         # on tissue and bone: a stiff stick spring, ~0 when sliding), capped by the bone's.
-        if abs(dq[1]) >= self.secant_min_travel:
-            k = -(F_t_new[2] - F_t_old[2]) / dq[1]
-            self._k[1] = float(np.clip(k, 0.0, self.k_tissue_prior))
-        if abs(dq[0]) >= self.secant_min_travel:
-            k = -(F_t_new[0] - F_t_old[0]) / dq[0]
-            self._k[0] = float(np.clip(k, 0.0, self.k_tissue_prior))
+        if abs(dqz) >= self.secant_min_travel:
+            k = -((fz - bz) - (fz0 - bz0)) / dqz
+            self._k[1] = min(max(k, 0.0), self.k_tissue_prior)
+        if abs(dqx) >= self.secant_min_travel:
+            k = -((fx - bx) - (fx0 - bx0)) / dqx
+            self._k[0] = min(max(k, 0.0), self.k_tissue_prior)
         if not res.bone_contact:
-            if F_t_new[2] == 0.0:
+            if fz - bz == 0.0:
                 self._k[1] = 0.0
             return
         if snap is None:

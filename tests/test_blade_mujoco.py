@@ -352,24 +352,62 @@ def test_pickle_round_trip_continues_identically():
     assert r1.depth == r2.depth and r1.x == r2.x
 
 
-def test_free_flight_period_runs_in_one_mujoco_call_with_the_same_result(monkeypatch):
-    """A period with no tissue load and the bone out of reach runs MuJoCo's substeps in one
-    call (mj_step with nstep); recording substeps forces the per-substep loop, which must give
-    the same states bit for bit, from the approach in the air through the first contact."""
-    from envs import blade_mujoco
-    from envs.tissue.presets import cutting_config
+def _kernel_args(c, **over):
+    """Arguments of envs.coupling_kernels.linearised_substeps for the coupled model ``c``: zero
+    load and tangents, no bone spring, unless overridden."""
+    from envs.coupling_kernels import MUJOCO_C, STATE_SIG, TIME_SIG
 
-    calls = []
-    real = mujoco.mj_step
-    monkeypatch.setattr(blade_mujoco.mujoco, "mj_step",
-                        lambda m, d, nstep=1: calls.append(nstep) or real(m, d, nstep))
-    cfg = cutting_config("fast")
-    batched, looped = CoupledBladeTissue(cfg), CoupledBladeTissue(cfg)
-    looped.record_substeps = True
-    for k in range(30):  # 20 mm/s with slicing: 1 mm of air, then into the tissue
-        a, b = batched.step(0.02, 0.01), looped.step(0.02, 0.01)
-        assert (a.time, a.depth, a.x) == (b.time, b.depth, b.x)
-        for name in ("velocity", "force", "ft_force", "ft_torque", "actuator_force"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    assert calls.count(batched.frame_skip) >= 3  # the air periods were batched
-    assert a.fe.n_contact > 0 and a.force[2] < -1.0  # and the cut was reached
+    sc = c.scene
+    m, d = sc.model, sc.data
+    a = dict(Fx0=0.0, Fy0=0.0, Fz0=0.0, kx=0.0, kz=0.0, xn=0.0, zn=0.0, zc=np.inf, kb=0.0,
+             fric=False, kt=0.0, cap=0.0, xa=0.0)
+    a.update(over)
+    return (*MUJOCO_C, m._address, d._address, c.frame_skip, sc.timestep, d.qpos, d.qvel,
+            d.xfrc_applied[sc._blade_id], m.dof_damping, sc._warn_number, sc._qz, sc._qx, sc._dz,
+            sc._dx, *a.values(), np.zeros(3), sc._arm, c._state, STATE_SIG, TIME_SIG, c._record)
+
+
+def test_compiled_substeps_call_mujoco_like_the_bindings():
+    """The compiled loop calls libmujoco's mj_step / mj_getState / mj_setState through their C
+    addresses: with zero load it must take exactly the steps mujoco.mj_step(m, d, n) takes (bit
+    for bit, time included), and its redone substeps (near the bone) must restore the state so
+    that the time still advances by exactly n substeps."""
+    from envs.coupling_kernels import linearised_substeps
+
+    c = CoupledBladeTissue(TissueConfig())
+    sc = c.scene
+    sc.set_command(0.02, 0.01)
+    ref = mujoco.MjData(sc.model)
+    mujoco.mj_copyData(ref, sc.model, sc.data)
+    for _ in range(3):
+        assert linearised_substeps(*_kernel_args(c)) == (c.frame_skip, 0, 0)
+        mujoco.mj_step(sc.model, ref, c.frame_skip)
+        np.testing.assert_array_equal(sc.data.qpos, ref.qpos)
+        np.testing.assert_array_equal(sc.data.qvel, ref.qvel)
+        assert sc.data.time == ref.time
+    # from rest, pressed at full speed onto a stiff spring 10 um below the edge: the first
+    # substep guesses "off" from the zero velocity, ends past the spring and is redone "on";
+    # each redo restores qpos, qvel and time
+    c.reset()
+    sc.set_command(0.05, 0.0)
+    z = sc.depth
+    t0 = sc.data.time
+    done, redos, status = linearised_substeps(*_kernel_args(c, zc=z + 1e-5, kb=1e8))
+    assert (done, status) == (c.frame_skip, 0) and redos > 0
+    t = t0
+    for _ in range(c.frame_skip):
+        t += sc.timestep
+    assert sc.data.time == t  # the same float sum as n single steps
+    rec = c._record
+    assert np.all(rec[:, 1] <= z + 1e-5 + 2e-6)  # the spring (F <= 100 N: 1 um) holds the blade
+
+
+def test_compiled_substeps_stop_at_a_mujoco_warning():
+    """A NaN velocity makes MuJoCo warn (mjWARN_BADQVEL) and reset its data: the loop stops
+    after that substep with status 1, and the coupling reports the run unhealthy."""
+    from envs.coupling_kernels import linearised_substeps
+
+    c = CoupledBladeTissue(TissueConfig())
+    c.scene.data.qvel[c.scene._dz] = np.nan
+    assert linearised_substeps(*_kernel_args(c)) == (1, 0, 1)
+    assert c.scene.new_warnings() == ["mjWARN_BADQVEL"]

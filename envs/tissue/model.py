@@ -295,6 +295,7 @@ class TissueModel:
                 # the plane so that the pinned plane nodes (u_y = 0 to round-off) never touch it
                 self._nr = np.vstack([self._nr, [1e-9 * config.h_cut, 0.0]])
         self._active = np.ones(self.mesh.n_elements, dtype=bool)
+        self._active_version = -1  # (counts the active sets assembled: _rebuild)
         self._no_jinv = np.zeros((0, 0))
         self._no_nodes = np.zeros(0, dtype=np.int64)
         self._rebuild()
@@ -334,6 +335,7 @@ class TissueModel:
 
     def _rebuild(self) -> None:
         """(Re)assemble the matrices for the current active element set."""
+        self._active_version += 1
         em, act, lay = self._em, self._active, self.mesh.layer
         wt = (act & (lay == TISSUE)).astype(float)
         wb = (act & (lay == BONE)).astype(float)
@@ -1217,6 +1219,12 @@ class TissueModel:
     def active(self) -> NDArray[np.bool_]:
         """(E,) active (not removed) elements."""
         return self._active.copy()
+
+    @property
+    def active_version(self) -> int:
+        """Number of changes of the active element set since construction: equal versions,
+        equal sets (a cheap key for caches of anything derived from the set)."""
+        return self._active_version
 
     @property
     def layer(self) -> NDArray[np.int8]:

@@ -1,0 +1,235 @@
+"""The substep loop of the blade-tissue coupling, compiled: numba calling MuJoCo's C API.
+
+One control period of :class:`envs.blade_mujoco.CoupledBladeTissue` is ``frame_skip`` MuJoCo
+substeps, each with the cutting model's linearised reaction applied to the blade (the scheme:
+docs/coupling.md and the module docstring of :mod:`envs.blade_mujoco`). In Python that loop
+cost ~13 us per substep on top of MuJoCo's ~5 us, the largest item of the environment's step
+after the FE step; here it is one compiled call per period.
+
+MuJoCo's functions are called through their C entry points in the ``libmujoco`` shared library
+that the ``mujoco`` package ships and its bindings use (the same loaded library, so the same
+model and data): ``mj_step`` and ``mj_getState`` / ``mj_setState``, with the ``MjModel`` and
+``MjData`` addresses the bindings expose (``_address``). The function addresses are passed to
+the kernel as integers and called through a pointer of their C signature (the intrinsics
+below), so the compiled code holds no absolute address and can be cached on disk. (Passing the
+ctypes function objects instead, as numba allows, cost ~0.6 ms of argument typing per call.) The arrays it reads and writes (qpos, qvel, the blade's row of
+xfrc_applied, dof_damping, the warning counters) are the bindings' NumPy views of MjData and
+MjModel memory.
+
+Frames: project coordinates (x along the blade, z = depth, down) for the reaction, MuJoCo world
+(z up) for what is written; ``slide_z = -depth``. Units SI (m, s, N).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+__all__ = ["MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "linearised_substeps"]
+
+#: the state a redone substep restores (what the scheme reads back), and the time alone
+STATE_SIG = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
+                | mujoco.mjtState.mjSTATE_QVEL)
+TIME_SIG = int(mujoco.mjtState.mjSTATE_TIME)
+
+
+def _load_mujoco_c() -> ctypes.CDLL:
+    """The libmujoco of the installed ``mujoco`` package (the one its bindings are linked to)."""
+    pkg = Path(mujoco.__file__).resolve().parent
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
+        found = sorted(pkg.glob(pattern))
+        if found:
+            return ctypes.CDLL(str(found[0]))
+    raise ImportError(f"no MuJoCo shared library (libmujoco.so*, libmujoco*.dylib, mujoco.dll) "
+                      f"in {pkg}: the compiled coupling loop needs it")
+
+
+def _c_addresses() -> tuple[int, int, int]:
+    lib = _load_mujoco_c()
+    return tuple(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+                 for name in ("mj_step", "mj_getState", "mj_setState"))
+
+
+#: addresses of libmujoco's mj_step, mj_getState, mj_setState
+MUJOCO_C = _c_addresses()
+
+
+def _as_i64(context, builder, typ, value):
+    return context.cast(builder, value, typ, types.int64)
+
+
+@intrinsic
+def _call_model_data(typingctx, fn, m, d):
+    """void fn(const mjModel*, mjData*) at address ``fn`` (mj_step), pointers as integers."""
+    if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(ir.VoidType(), [i64, i64])
+        f, mm, dd = (_as_i64(context, builder, t, v) for t, v in zip(sig.args, args))
+        builder.call(builder.inttoptr(f, fnty.as_pointer()), [mm, dd])
+        return context.get_dummy_value()
+
+    return types.void(fn, m, d), codegen
+
+
+@intrinsic
+def _call_state(typingctx, fn, m, d, buf, spec):
+    """void fn(const mjModel*, mjData*, mjtNum*, int) at address ``fn`` (mj_getState,
+    mj_setState), pointers as integers."""
+    if not all(isinstance(t, types.Integer) for t in (fn, m, d, buf, spec)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(ir.VoidType(), [i64, i64, i64, ir.IntType(32)])
+        f, mm, dd, bb = (_as_i64(context, builder, t, v) for t, v in zip(sig.args[:4], args[:4]))
+        sp = context.cast(builder, args[4], sig.args[4], types.int32)
+        builder.call(builder.inttoptr(f, fnty.as_pointer()), [mm, dd, bb, sp])
+        return context.get_dummy_value()
+
+    return types.void(fn, m, d, buf, spec), codegen
+
+#: columns of the substep record: time s, depth m, v_z m/s, applied F_z N, x m, v_x m/s,
+#: applied F_x N, bone spring on (1/0)
+RECORD_COLUMNS = 8
+
+
+@njit(cache=True)
+def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, h, qpos, qvel,
+                        xfrc, damping, warnings, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx, kz, xn, zn,
+                        zc, kb, fric, kt, cap, xa, Mw, arm, state, state_sig, time_sig,
+                        record):
+    """Take ``n`` MuJoCo substeps of ``h`` (s) with the linearised cutting reaction.
+
+    Each substep, with the state (x, z = depth, v_x, v_z) at its start:
+    * tissue: F_x = Fx0 - kx (x - xn), F_z = Fz0 - kz (z - zn); F_z is set to 0 (and its
+      tangent dropped) where it would change sign from a pushing Fz0 <= 0 (the tissue cannot
+      pull the blade in); F_y = Fy0 held;
+    * bone normal (if on): -kb (z - zc); bone friction (``fric``): an elastoplastic spring
+      -kt (x - xa) capped at ``cap`` (stick / slip, the anchor xa following a slip);
+    * the force and the moment ``Mw`` (3,) (world, about the edge) + arm x F about the
+      centre of mass (``arm`` (3,) world, centre of mass to edge) go to ``xfrc`` (the blade's
+      row of xfrc_applied), the stiffnesses in use to the slide joints' ``damping`` as h k
+      (implicitfast: backward Euler on the linearised reaction);
+    * the spring on/off and stick/slip states are guessed from the predicted end of the
+      substep (near the bone, or with friction, the start state is saved with
+      ``mj_get_state`` into ``state``, components ``state_sig`` = STATE_SIG); a substep whose end contradicts a guess is redone from
+      the saved state with the other one (at most twice).
+
+    m_addr / d_addr: MjModel / MjData addresses; qpos, qvel, xfrc (6,), damping (nv,) and
+    ``warnings`` (the warning counters) are views into them; qz, qx, dz, dx the slides' qpos and
+    dof indices; ``time_sig`` = TIME_SIG. ``record`` (n, 8): per substep (see RECORD_COLUMNS).
+
+    Stops early after a substep that raised a MuJoCo warning or whose time did not advance
+    (MuJoCo warns on a bad qacc/qpos/qvel and silently resets its data, time included).
+    Returns (substeps done, redone substeps, status): status 0 all done, 1 a warning, 2 the
+    time did not advance; the tissue pulled in (clipped) or not is in the record's F_z."""
+    nw = warnings.shape[0]
+    warn0 = np.empty(nw, dtype=np.int64)
+    for i in range(nw):
+        warn0[i] = warnings[i]
+    tbuf = np.empty(1)
+    _call_state(mj_get_state, m_addr, d_addr, tbuf.ctypes.data, time_sig)
+    t_prev = tbuf[0]
+    damp_z = np.nan
+    damp_x = np.nan
+    redos = 0
+    for i in range(n):
+        z = -qpos[qz]
+        x = qpos[qx]
+        vz = -qvel[dz]
+        vx = qvel[dx]
+        fz_t = Fz0 - kz * (z - zn)
+        kz_t = kz
+        if Fz0 <= 0.0 and fz_t > 0.0:
+            fz_t = 0.0
+            kz_t = 0.0
+        fx_t = Fx0 - kx * (x - xn)
+        on = z + h * vz > zc
+        near = zc - z < max(1e-4, 4.0 * h * abs(vz))
+        stick = True
+        slip_dir = 1.0
+        if fric:
+            trial = -kt * (x + h * vx - xa)
+            stick = abs(trial) <= cap
+            slip_dir = 1.0 if trial < 0.0 else -1.0  # sign of the slip (x - x_a) direction
+        saved = near or fric
+        if saved:
+            _call_state(mj_get_state, m_addr, d_addr, state.ctypes.data, state_sig)
+        fz = fz_t
+        fx = fx_t
+        for _attempt in range(3):
+            fz = fz_t
+            kzz = kz_t
+            if on:
+                fz -= kb * (z - zc)
+                kzz += kb
+            fx = fx_t
+            kxx = kx
+            if fric:
+                if stick:
+                    fx -= kt * (x - xa)
+                    kxx += kt
+                else:
+                    fx -= slip_dir * cap
+            wx = fx
+            wy = -Fy0
+            wz = -fz
+            xfrc[0] = wx
+            xfrc[1] = wy
+            xfrc[2] = wz
+            xfrc[3] = Mw[0] + arm[1] * wz - arm[2] * wy
+            xfrc[4] = Mw[1] + arm[2] * wx - arm[0] * wz
+            xfrc[5] = Mw[2] + arm[0] * wy - arm[1] * wx
+            if h * kzz != damp_z:
+                damp_z = h * kzz
+                damping[dz] = damp_z
+            if h * kxx != damp_x:
+                damp_x = h * kxx
+                damping[dx] = damp_x
+            _call_model_data(mj_step, m_addr, d_addr)
+            if not saved:
+                break
+            ok = (not near) or on == (-qpos[qz] > zc)
+            ok_x = True
+            if fric:
+                el = -kt * (qpos[qx] - xa)  # elastic trial force at the end
+                if stick:
+                    ok_x = abs(el) <= cap * (1.0 + 1e-12)
+                else:  # slipping: the elastic trial must exceed the cap the same way
+                    ok_x = -slip_dir * el >= cap * (1.0 - 1e-12)
+                if not ok_x:
+                    stick = not stick
+                    slip_dir = 1.0 if el < 0.0 else -1.0
+            if ok and ok_x:
+                break
+            if not ok:
+                on = not on
+            _call_state(mj_set_state, m_addr, d_addr, state.ctypes.data, state_sig)
+            redos += 1
+        if fric and not stick:  # the anchor follows the slip
+            xa = qpos[qx] + slip_dir * cap / kt
+        _call_state(mj_get_state, m_addr, d_addr, tbuf.ctypes.data, time_sig)
+        record[i, 0] = tbuf[0]
+        record[i, 1] = -qpos[qz]
+        record[i, 2] = -qvel[dz]
+        record[i, 3] = fz
+        record[i, 4] = qpos[qx]
+        record[i, 5] = qvel[dx]
+        record[i, 6] = fx
+        record[i, 7] = 1.0 if on else 0.0
+        for j in range(nw):
+            if warnings[j] != warn0[j]:
+                return i + 1, redos, 1
+        if not tbuf[0] > t_prev:
+            return i + 1, redos, 2
+        t_prev = tbuf[0]
+    return n, redos, 0
