@@ -401,6 +401,7 @@ class TissueModel:
             bnodes = np.union1d(bnodes, self._plane[self._pinned][:1])
         movable = ~(con_ip[2 * bnodes] & con_ip[2 * bnodes + 1])
         self._cand = bnodes[movable & used[bnodes]]
+        self._all_cand = np.ones(self._cand.size, dtype=bool)  # (screen mask: none left out)
         kn = self.config.penalty_factor * self._M_node / self._h_node * self._trib
         self._kn = kn
         self._kt = self.config.friction_stiffness_ratio * kn
@@ -642,7 +643,7 @@ class TissueModel:
         self._E["stored"] = (self._stored_bulk() * self._L + self._E["penalty"])
         self._jinv, self._jinv_nodes = None, np.zeros(0, dtype=np.int64)
         t = self._time
-        self._advance(0.0, None, None, None)
+        self._advance(0.0, None, 0.0, None)
         self._time = t
         self._E["removed"] += self.energies.balance_error - err0
 
@@ -673,41 +674,74 @@ class TissueModel:
             dtf = float(dt)
         except (TypeError, ValueError):
             raise ValueError(f"dt must be a real number, got {dt!r}") from None
-        if not (np.isfinite(dtf) and dtf > 0.0):
+        if not (math.isfinite(dtf) and dtf > 0.0):
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
+        pn = None if pose is None else self._checked_pose(pose)
+        vx = 0.0 if velocity is None else self._checked_vx(velocity)
+        return self._step_checked(dtf, pn, vx, prescribed)
+
+    def _step_checked(self, dt: float, pn: NDArray[np.float64] | None, vx: float,
+                      prescribed) -> StepResult:
+        """:meth:`step` with checked arguments: pose ``pn`` (2,) array or None, slicing
+        velocity ``vx`` m/s."""
         cfg = self.config
         n_sub = 1
-        if cfg.substep_travel > 0.0 and cfg.blade is not None and pose is not None:
-            pn = np.asarray(pose, dtype=float).reshape(-1)
-            if pn.shape == (2,) and np.all(np.isfinite(pn)):
-                # a step whose edge crosses the bone surface (down or up) is split where it
-                # crosses: the stiff touch or release then falls on a step boundary, where the
-                # energy account of the node is exact (inside a step it is interpolated)
-                z0, z1, tt = float(self._blade[1]), float(pn[1]), cfg.tissue_thickness
-                lo, hi = tt * (1.0 - 1e-6), tt * (1.0 + 1e-6)
-                if ((z0 < lo and z1 > hi) or (z0 > hi and z1 < lo)) and prescribed is None:
-                    s_ = (tt - z0) / (z1 - z0)
-                    mid = self._blade[:2] + s_ * (pn - self._blade[:2])
-                    first = self.step(dtf * s_, mid, velocity)
-                    rest = self.step(dtf * (1.0 - s_), pn, velocity)
-                    return replace(rest, iterations=first.iterations + rest.iterations,
-                                   released=first.released + rest.released)
-                travel = math.hypot(pn[0] - self._blade[0], pn[1] - self._blade[1])
-                if velocity is not None:
-                    v = np.asarray(velocity, dtype=float).reshape(-1)
-                    if v.shape == (3,) and np.isfinite(v[0]):
-                        # slicing does not move the contact geometry: allow 8x more of it
-                        travel = max(travel, abs(float(v[0])) * dtf / 8.0)
-                n_sub = int(min(cfg.max_substeps,
-                                max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
+        if cfg.substep_travel > 0.0 and cfg.blade is not None and pn is not None:
+            # a step whose edge crosses the bone surface (down or up) is split where it
+            # crosses: the stiff touch or release then falls on a step boundary, where the
+            # energy account of the node is exact (inside a step it is interpolated)
+            y_old, z0 = self._blade[:2].tolist()
+            z1, tt = float(pn[1]), cfg.tissue_thickness
+            lo, hi = tt * (1.0 - 1e-6), tt * (1.0 + 1e-6)
+            if ((z0 < lo and z1 > hi) or (z0 > hi and z1 < lo)) and prescribed is None:
+                s_ = (tt - z0) / (z1 - z0)
+                mid = self._blade[:2] + s_ * (pn - self._blade[:2])
+                first = self._step_checked(dt * s_, mid, vx, None)
+                rest = self._step_checked(dt * (1.0 - s_), pn, vx, None)
+                return replace(rest, iterations=first.iterations + rest.iterations,
+                               released=first.released + rest.released)
+            travel = math.hypot(float(pn[0]) - y_old, z1 - z0)
+            # slicing does not move the contact geometry: allow 8x more of it
+            travel = max(travel, abs(vx) * dt / 8.0)
+            n_sub = int(min(cfg.max_substeps,
+                            max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
         if n_sub == 1:
-            return self._advance_retry(dtf, pose, velocity, prescribed, 0)
-        return self._split(dtf, pose, velocity, prescribed, n_sub, 0)
+            return self._advance_retry(dt, pn, vx, prescribed, 0)
+        return self._split(dt, pn, vx, prescribed, n_sub, 0)
 
-    def _split(self, dt, pose, velocity, prescribed, n_sub, depth) -> StepResult:
+    def _checked_pose(self, pose) -> NDArray[np.float64]:
+        """The blade pose (y, z) m as a (2,) array; ValueError unless two finite numbers (and,
+        in a cuttable model, y on the cut plane). Scalar code: ~5x cheaper than NumPy here."""
+        try:
+            y, z = pose
+            y, z = float(y), float(z)
+        except (TypeError, ValueError):
+            raise ValueError(f"pose must be two finite numbers (y, z) in m, got {pose!r}") from None
+        if not (math.isfinite(y) and math.isfinite(z)):
+            raise ValueError(f"pose must be two finite numbers (y, z) in m, got {pose!r}")
+        cfg = self.config
+        if self.fracture is not None and abs(y - cfg.y_cut) > 1e-9 * cfg.width:
+            raise ValueError(f"a cuttable model's blade must stay on the cut plane y = "
+                             f"{cfg.y_cut!r} m, got pose y = {y!r} m")
+        return np.array([y, z])
+
+    def _checked_vx(self, velocity) -> float:
+        """The slicing velocity v_x (m/s) of a blade ``velocity`` (v_x, v_y, v_z); ValueError
+        unless three finite numbers (and v_x = 0 without antiplane DOFs)."""
+        try:
+            v = [float(c) for c in velocity]
+        except (TypeError, ValueError):
+            v = []
+        if len(v) != 3 or not all(map(math.isfinite, v)):
+            raise ValueError(f"velocity must be three finite numbers (v_x, v_y, v_z) in m/s, got {velocity!r}")
+        if v[0] != 0.0 and not self.n_ap:
+            raise ValueError("v_x != 0 needs config.slicing=True (antiplane DOFs)")
+        return v[0]
+
+    def _split(self, dt, pose, vx, prescribed, n_sub, depth) -> StepResult:
         """Advance by n_sub equal substeps, interpolating the pose and prescribed values."""
         start = self._blade[:2].copy()
-        end = start if pose is None else np.asarray(pose, dtype=float).reshape(-1)
+        end = start if pose is None else pose
         p_idx = p_start = p_end = None
         if prescribed is not None:
             p_idx = np.asarray(prescribed[0], dtype=np.int64).reshape(-1)
@@ -721,34 +755,38 @@ class TissueModel:
         for k in range(1, n_sub + 1):
             s = k / n_sub
             presc = None if p_idx is None else (p_idx, p_start + s * (p_end - p_start))
-            res = self._advance_retry(dt / n_sub, start + s * (end - start), velocity, presc, depth)
+            res = self._advance_retry(dt / n_sub, start + s * (end - start), vx, presc, depth)
             iters += res.iterations
             released += res.released
         return replace(res, iterations=iters, released=released)
 
-    def _advance_retry(self, dt, pose, velocity, prescribed, depth) -> StepResult:
+    def _advance_retry(self, dt, pose, vx, prescribed, depth) -> StepResult:
         """_advance; if contact does not converge, cut the step in two (up to 6 times). A
         solution branch jump that persists down to 1/64 of the step is a genuine snap of the
         quasi-static path (a node passing a corner of the blade): it is then accepted and
         counted in ``snap_events``."""
-        uP = (self._ip.uP.copy(), self._ap.uP.copy(), self._any_prescribed)
+        # (only prescribed values change uP)
+        uP = None if prescribed is None else (self._ip.uP.copy(), self._ap.uP.copy(),
+                                              self._any_prescribed)
         try:
-            res = self._advance(dt, pose, velocity, prescribed)
+            res = self._advance(dt, pose, vx, prescribed)
         except ContactJumpError:
-            self._ip.uP, self._ap.uP, self._any_prescribed = uP
+            if uP is not None:
+                self._ip.uP, self._ap.uP, self._any_prescribed = uP
             if depth < 6:
-                return self._split(dt, pose, velocity, prescribed, 2, depth + 1)
+                return self._split(dt, pose, vx, prescribed, 2, depth + 1)
             self._jump_guard = False
             try:
-                res = self._advance(dt, pose, velocity, prescribed)
+                res = self._advance(dt, pose, vx, prescribed)
             finally:
                 self._jump_guard = True
             self.snap_events += 1
         except ContactConvergenceError:
             if depth >= 6 or self.config.blade is None:
                 raise
-            self._ip.uP, self._ap.uP, self._any_prescribed = uP
-            return self._split(dt, pose, velocity, prescribed, 2, depth + 1)
+            if uP is not None:
+                self._ip.uP, self._ap.uP, self._any_prescribed = uP
+            return self._split(dt, pose, vx, prescribed, 2, depth + 1)
         return self._propagate(res) if self.fracture is not None else res
 
     def _slice_ratio(self, vx: float, vz: float) -> float:
@@ -818,6 +856,9 @@ class TissueModel:
             iters += res.iterations
         if not self._pinned.any():
             G[:] = 0.0
+        if not released:  # (res is this step's own, not yet handed out: fill it in place)
+            res.energy_release_rate[:] = G
+            return res
         return replace(res, released=released, iterations=iters, energy_release_rate=G.copy(),
                        cut_depth=self.cut_depth, account=dict(self._E))
 
@@ -833,7 +874,7 @@ class TissueModel:
         err0 = self.energies.balance_error
         t = self._time
         try:
-            res = self._advance(0.0, None, None, None)
+            res = self._advance(0.0, None, 0.0, None)
         except ContactConvergenceError:
             self._pinned[j] = True
             self._update_surface()
@@ -864,18 +905,20 @@ class TissueModel:
              prescribed: tuple[ArrayLike, ArrayLike] | None = None) -> StepResult:
         """Instantaneous change (the dt -> 0 limit: unrelaxed response, a_i = gamma_i = 1):
         a step load of a relaxation test. No slicing advance."""
-        return self._advance(0.0, pose, None, prescribed)
+        return self._advance(0.0, None if pose is None else self._checked_pose(pose), 0.0,
+                             prescribed)
 
     def _apply_forces(self, fac: _Factor, u_ip, u_ap, slots, forces, blade):
         """u + K^-1 f for nodal forces ``forces`` (k, 3) (y, z, x; N/m) on the cached ``slots``,
         and the screen of the contact candidates against ``blade`` (see contact_scatter)."""
         if self.config.blade is None:
-            V, NR, r, cand = np.zeros((1, 2)), np.zeros((1, 2)), 0.0, self._no_nodes
+            V, NR, r, cand, every = np.zeros((1, 2)), np.zeros((1, 2)), 0.0, self._no_nodes, \
+                np.ones(0, dtype=bool)
         else:
-            V, NR, r, cand = self._verts, self._nr, self._r, self._cand
+            V, NR, r, cand, every = self._verts, self._nr, self._r, self._cand, self._all_cand
         return contact_scatter(u_ip, u_ap, forces, slots, fac.cols_ip, fac.cols_ap, self._free_ip,
-                               self._free_ap, bool(self.n_ap), cand,
-                               np.ones(cand.size, dtype=bool), self.mesh.nodes, blade[0],
+                               self._free_ap, bool(self.n_ap), cand, every,
+                               self.mesh.nodes, blade[0],
                                blade[1], V, NR, r)[:2]
 
     def _pin_prediction(self, fac: _Factor, u_ip, u_ap, blade):
@@ -966,25 +1009,12 @@ class TissueModel:
             lam[:, 0] += lam_c
         return account, iters, u_ip_c, u_ap_c, lam
 
-    def _advance(self, dt, pose, velocity, prescribed) -> StepResult:
+    def _advance(self, dt: float, pose: NDArray[np.float64] | None, vx: float,
+                 prescribed) -> StepResult:
+        """One step of ``dt`` s (0: instantaneous) to the checked pose (y, z) (None: held) with
+        slicing velocity ``vx`` m/s (see :meth:`step`)."""
         cfg = self.config
-        if pose is None:
-            pose_new = self._blade[:2].copy()
-        else:
-            pose_new = np.asarray(pose, dtype=float).reshape(-1)
-            if pose_new.shape != (2,) or not np.all(np.isfinite(pose_new)):
-                raise ValueError(f"pose must be two finite numbers (y, z) in m, got {pose!r}")
-            if self.fracture is not None and abs(pose_new[0] - cfg.y_cut) > 1e-9 * cfg.width:
-                raise ValueError(f"a cuttable model's blade must stay on the cut plane y = "
-                                 f"{cfg.y_cut!r} m, got pose y = {pose_new[0]!r} m")
-        vx = 0.0
-        if velocity is not None:
-            v = np.asarray(velocity, dtype=float).reshape(-1)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"velocity must be three finite numbers (v_x, v_y, v_z) in m/s, got {velocity!r}")
-            vx = float(v[0])
-            if vx != 0.0 and not self.n_ap:
-                raise ValueError("v_x != 0 needs config.slicing=True (antiplane DOFs)")
+        pose_new = self._blade[:2].copy() if pose is None else pose
         ip, ap = self._ip, self._ap
         if prescribed is not None:
             idx = np.asarray(prescribed[0], dtype=np.int64).reshape(-1)
