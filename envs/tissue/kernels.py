@@ -741,10 +741,16 @@ def _same_nodes(a, b):
 
 @njit(cache=True)
 def contact_select(X, u_ip, cand, by, bz, V, NR, r, margin):
-    """(k,) bool: the candidates ``cand`` (k,) whose deformed position (reference X (N, 2) plus
-    the in-plane displacement vector u_ip) lies closer than ``margin`` (m) to the blade at
-    (by, bz), or inside it: the nodes the contact solve starts with."""
-    return candidate_gaps(X, u_ip, cand, by, bz, V, NR, r) < margin
+    """((k,) bool: the candidates ``cand`` (k,) whose deformed position (reference X (N, 2)
+    plus the in-plane displacement vector u_ip) lies closer than ``margin`` (m) to the blade
+    at (by, bz), or inside it: the nodes the contact solve starts with; whether none of them
+    touches the blade (every gap >= 0))."""
+    g = candidate_gaps(X, u_ip, cand, by, bz, V, NR, r)
+    clear = True
+    for i in range(g.shape[0]):
+        if g[i] < 0.0:
+            clear = False
+    return g < margin, clear
 
 
 @njit(cache=True)

@@ -942,6 +942,10 @@ class TissueModel:
         u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
         return u_ip, u_ap, (P, slots, forces)
 
+    def _contact_free(self) -> bool:
+        """No node was in contact with the blade after the last step (no stick anchor)."""
+        return bool(np.isnan(self._anchor[:, 0]).all())
+
     def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, pins):
         """Condensed contact solve of one step on the candidates near the blade.
 
@@ -959,8 +963,24 @@ class TissueModel:
         c = self._cand
         margin = 2.0 * cfg.h_cut + math.hypot(blade_new[0] - self._blade[0],
                                               blade_new[1] - self._blade[1])
-        sel = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
-                             self._verts, self._nr, self._r, margin)
+        sel, clear = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
+                                    self._verts, self._nr, self._r, margin)
+        if clear and self._contact_free():
+            # nothing touched the blade before this step and nothing penetrates it in the
+            # contact-free prediction: that prediction is the solution (what the contact phase
+            # would return after 0 iterations, computed without it: about half the contact
+            # phases of random-action episodes; the same numbers, tested)
+            S = c[sel]
+            if S.size:  # the phase's record of its set: its chord start, if it still fits
+                keep = (self._jinv is not None and self._jinv.shape[0] == 3 * S.size
+                        and np.array_equal(S, self._jinv_nodes))
+                self._jinv, self._jinv_nodes = (self._jinv if keep else self._no_jinv), S
+            N = self.n_nodes
+            z3 = np.zeros(3)
+            account = (np.zeros(self.n_ip), np.zeros(self.n_ap), np.full((N, 3), np.nan),
+                       np.zeros(N), z3, z3.copy(), z3.copy(), 0.0, 0, False, 0.0, 0.0, 0.0,
+                       np.zeros(N))
+            return account, 0, u_ip_new, u_ap_new, None if pins is None else pins[2].copy()
         tol = cfg.contact_tol * cfg.h_cut
         max_iter = int(cfg.contact_max_iter)
         jinv = self._jinv if self._jinv is not None else self._no_jinv

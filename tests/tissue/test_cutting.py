@@ -173,6 +173,37 @@ def test_untouched_body_skips_the_solve_with_the_same_result(monkeypatch):
     np.testing.assert_array_equal(ref.blade_pose, model.blade_pose)
 
 
+def test_step_without_contact_skips_the_contact_phase_with_the_same_result():
+    """No node touched the blade before the step and none penetrates it in the contact-free
+    prediction: _contact then takes that prediction as the solution without the contact phase.
+    The results must be those of the contact phase, bit for bit: pressing in, withdrawing above
+    the relaxing (no longer untouched) body, pressing in again, with slicing."""
+    cfg = cutting_config("fast")
+    ref, model = TissueModel(cfg), TissueModel(cfg)
+    ref._contact_free = lambda: False  # always the contact phase
+    skips = []
+    real = model._contact_free
+    model._contact_free = lambda: skips.append(1) or real()
+    # (0.1 mm steps that avoid an edge exactly on the surface: with slicing, that one pose
+    # makes the contact Newton cycle, with and without the skip)
+    z = np.concatenate([np.linspace(-1.23e-3, 0.77e-3, 21), np.linspace(0.67e-3, -1.53e-3, 23),
+                        np.linspace(-1.43e-3, 0.97e-3, 25)])
+    n_free = 0
+    for zk in z:
+        ref._pristine = model._pristine = False  # the full step, not the untouched-body path
+        a = ref.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
+        b = model.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
+        for name in ("force", "moment", "tissue_force", "bone_force", "energy_release_rate"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert (a.time, a.cut_depth, a.n_contact, a.iterations, a.friction_force) == \
+            (b.time, b.cut_depth, b.n_contact, b.iterations, b.friction_force)
+        assert a.energies == b.energies
+        n_free += a.n_contact == 0
+    np.testing.assert_array_equal(ref.displacements(), model.displacements())
+    assert n_free >= 20 and len(skips) >= 20  # the air steps, before and after the cut
+    assert b.n_contact > 0 and model.cut_depth > 0.5e-3
+
+
 def test_compiled_release_check_equals_the_numpy_tresca():
     """The release check's compiled max Tresca (kernels.max_element_tresca) is the NumPy path's
     TissueModel.tresca(...).max(): the same formulas in another order, so round-off only (1e-12
