@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from envs.coupling_kernels import (MUJOCO_C, RECORD_COLUMNS, STATE_SIG, TIME_SIG,
-                                   linearised_substeps)
+                                   linearised_substeps, lowest_contact_depth)
 from envs.tissue import ContactConvergenceError, StepResult, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, outline, signed_distance
 from envs.tissue.mesh import BONE, boundary_edges
@@ -626,15 +626,11 @@ class CoupledBladeTissue:
         nodes = self._bone_nodes_cache[1]
         if nodes.size == 0:
             return float("inf")
-        X = fe.mesh.nodes[nodes] + fe.displacements()[nodes][:, 1:]
-        y0 = self.scene.y_pose
         ys, zlow = self._profile
-        sel = np.abs(X[:, 0] - y0) <= ys[-1]
-        if not np.any(sel):
-            return float("inf")
-        X = X[sel]
-        # edge depth at which each node meets the blade's lower surface
-        return float(np.min(X[:, 1] - np.interp(X[:, 0] - y0, ys, zlow)))
+        # edge depth at which each node meets the blade's lower surface (compiled: this runs
+        # every period while the blade is within reach of the bone)
+        return float(lowest_contact_depth(fe.deformed_positions(nodes), self.scene.y_pose, ys,
+                                          zlow))
 
     # ------------------------------------------------------------------ stepping
     def step(self, v_z: float, v_x: float = 0.0) -> CouplingStep:

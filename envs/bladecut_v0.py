@@ -235,8 +235,8 @@ class BladeCutEnv(gym.Env, EzPickle):
                                         closed)
         self._cache: OrderedDict[TissueConfig, CoupledBladeTissue] = OrderedDict()
         # a first model (the thinnest tissue, the cheapest) for the scene's constants
-        self._params = {k: 0.5 * (lo + hi) for k, (lo, hi) in self._ranges.items()}
-        self._params["tissue_thickness"] = th[0]
+        self._params = {k: float(0.5 * (lo + hi)) for k, (lo, hi) in self._ranges.items()}
+        self._params["tissue_thickness"] = float(th[0])
         self._coupled = self._coupled_for(self._tissue_config(self._params), frame_skip)
         scene = self._coupled.scene
         self._max_thickness = float(scene.blade_height)
@@ -329,7 +329,7 @@ class BladeCutEnv(gym.Env, EzPickle):
             else:
                 low, closed = _LOWER[k]
                 p[k] = _number(k, v, low, low_open=not closed)
-        self._params = p
+        self._params = {k: float(v) for k, v in p.items()}  # (floats: copied into info)
         self._coupled = self._coupled_for(self._tissue_config(p), self.frame_skip)
         self._start_episode(self._coupled.reset())
         if self.render_mode == "human":
@@ -435,7 +435,8 @@ class BladeCutEnv(gym.Env, EzPickle):
         depth = cs.depth - self._contact_depth if touched else 0.0
         obs = np.concatenate(([depth, float(touched), cs.x, cs.velocity[2], cs.velocity[0]],
                               self._measured, self._prev_action, self._history.ravel()))
-        return np.clip(obs, self._obs_low, self._obs_high)
+        # (np.clip's Python wrapper costs ~4x the two ufuncs)
+        return np.minimum(np.maximum(obs, self._obs_low), self._obs_high)
 
     def _get_info(self) -> dict:
         cs = self._cs
@@ -443,7 +444,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         th = self._params["tissue_thickness"]
         info = {
             **self._terms,
-            **{k: float(v) for k, v in self._params.items()},
+            **self._params,
             "cut_depth": self._cut_depth,
             "uncut_thickness": self._uncut,
             "blade_depth": cs.depth,

@@ -31,7 +31,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "linearised_substeps"]
+__all__ = ["MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "linearised_substeps",
+           "lowest_contact_depth"]
 
 #: the state a redone substep restores (what the scheme reads back), and the time alone
 STATE_SIG = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
@@ -233,3 +234,22 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
             return i + 1, redos, 2
         t_prev = tbuf[0]
     return n, redos, 0
+
+
+@njit(cache=True)
+def lowest_contact_depth(P, y0, ys, zlow):
+    """Blade pose depth (m) at which the blade's lower surface, moving straight down, first
+    meets one of the points P (k, 2) (deformed (y, z) of the exposed bone nodes, FE frame,
+    z = depth): min over the points within the blade's half width of z - zlow(y - y0), with
+    the lower-surface profile zlow (depth of the surface below the pose point) sampled at
+    ys (ascending, symmetric half widths up to ys[-1]) and linearly interpolated; +inf when
+    no point lies under the blade."""
+    best = np.inf
+    half = ys[-1]
+    for i in range(P.shape[0]):
+        dy = P[i, 0] - y0
+        if abs(dy) <= half:
+            d = P[i, 1] - np.interp(dy, ys, zlow)
+            if d < best:
+                best = d
+    return best

@@ -1300,6 +1300,13 @@ class TissueModel:
             out[:, 0] = v_ap
         return out
 
+    def deformed_positions(self, nodes: ArrayLike) -> NDArray[np.float64]:
+        """(k, 2) deformed in-plane positions (y, z) of ``nodes`` (k,): reference coordinates
+        plus the in-plane displacement, m."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        u = self._ip.u
+        return self.mesh.nodes[nodes] + np.column_stack((u[2 * nodes], u[2 * nodes + 1]))
+
     def displacements(self) -> NDArray[np.float64]:
         """(N, 3) nodal displacements (u_x, u_y, u_z), m."""
         return self._nodal(self._ip.u, self._ap.u)
