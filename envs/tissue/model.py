@@ -251,6 +251,11 @@ class TissueModel:
             self._row_z = self.mesh.zs[:n_rows + 1].copy()
             self._sym = 2.0
         self._L = config.length_x * self._sym  # per-unit-length results -> N, J
+        # (y, z, x) body forces -> (x, y, z) forces on the blade of the whole body: the half's
+        # F_y is 0 by symmetry (factors 0, 1, 2: exact in any order of the products)
+        self._to_blade = np.array([2, 0, 1])
+        self._force_scale = (np.array([2.0, 0.0, 2.0]) if self._sym != 1.0 else np.ones(3))
+        self._moment_scale = (np.array([0.0, 2.0, 0.0]) if self._sym != 1.0 else np.ones(3))
         self._pinned = np.ones(self._plane.size, dtype=bool)
         self._pin_version = 0  # bumped whenever the pinned set or the surface changes
         self._surface_of = None  # active set the cached surface data were made for
@@ -1185,16 +1190,13 @@ class TissueModel:
         self._time += dt
         tm["update"] += perf_counter() - t3
         tm["steps"] += 1
-        order = [2, 0, 1]  # (y, z, x) -> (x, y, z)
-        sym = self._sym
-        mirror = np.array([1.0, 0.0, 1.0]) if sym != 1.0 else np.ones(3)  # F_y = 0 by symmetry
-        F_pl = -f_on_body[order] * sym * mirror
-        moment = moment * sym * (np.array([0.0, 1.0, 0.0]) if sym != 1.0 else np.ones(3))
+        order, scale, sym, L = self._to_blade, self._force_scale, self._sym, cfg.length_x
+        F_pl = -f_on_body[order] * scale
         return StepResult(
-            time=self._time, force=F_pl * cfg.length_x, moment=moment * cfg.length_x,
+            time=self._time, force=F_pl * L, moment=moment * self._moment_scale * L,
             contact_length=contact_len * sym,
-            tissue_force=-f_tissue[order] * sym * mirror * cfg.length_x,
-            bone_force=-f_bone[order] * sym * mirror * cfg.length_x,
+            tissue_force=-f_tissue[order] * scale * L,
+            bone_force=-f_bone[order] * scale * L,
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
             force_per_length=F_pl, cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
