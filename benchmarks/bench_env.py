@@ -44,6 +44,8 @@ from envs.tissue import TissueModel  # noqa: E402
 
 #: the issue's floors, env steps per second
 FLOORS = {"default": 500.0, "fast": 2000.0}
+#: steps taken before each row is timed (see measure)
+WARMUP_STEPS = 1000
 
 
 class _Timers:
@@ -73,7 +75,11 @@ def measure(env, act, seconds: float, timers: _Timers | None, seed: int = 0) -> 
     """Step ``env`` with ``act(obs)`` for ``seconds`` of step time; returns steps/s, step time
     percentiles (ms), the split of the step time, the mean reset time and episode count."""
     obs, _ = env.reset(seed=seed)
-    for _ in range(20):  # warm-up: first factorizations, kernel compilation
+    # warm-up: first factorizations, and numba loading each compiled kernel from its disk
+    # cache at its first use (0.1-0.3 s each, some only at the first cut-front release): a
+    # one-off per process, not a cost of steps (after 20 warm-up steps, as before, the
+    # default row's slowest steps were such loads, 100-150 ms; 35 ms after 1000)
+    for _ in range(WARMUP_STEPS):
         obs, _r, term, trunc, _ = env.step(act(obs))
         if term or trunc:
             obs, _ = env.reset()
