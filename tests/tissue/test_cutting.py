@@ -147,6 +147,20 @@ def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
     assert np.all(np.isfinite(model.element_stress()))
 
 
+def _step_both(ref, model, cfg, z):
+    """One 10 ms step of both models to edge depth z (m) while slicing at 4 mm/s; asserts the
+    two results equal bit for bit (a fast path against the path it replaces)."""
+    a = ref.step(0.01, (cfg.y_cut, z), (0.004, 0.0, 0.01))
+    b = model.step(0.01, (cfg.y_cut, z), (0.004, 0.0, 0.01))
+    for name in ("force", "moment", "tissue_force", "bone_force", "energy_release_rate"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert (a.time, a.cut_depth, a.n_contact, a.iterations, a.remaining_thickness,
+            a.friction_force) == (b.time, b.cut_depth, b.n_contact, b.iterations,
+                                  b.remaining_thickness, b.friction_force)
+    assert a.energies == b.energies
+    return a, b
+
+
 def test_untouched_body_skips_the_solve_with_the_same_result(monkeypatch):
     """The blade in the air above an untouched body: _advance_pristine moves only the blade and
     the clock. The results must be those of the full step, bit for bit, on the approach and
@@ -160,13 +174,7 @@ def test_untouched_body_skips_the_solve_with_the_same_result(monkeypatch):
     z = np.linspace(-3e-3, 0.8e-3, 39)  # 0.1 mm steps: 38 in the air, then pressing
     for k, zk in enumerate(z[1:]):
         ref._pristine = False  # always the full step
-        a = ref.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
-        b = model.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
-        for name in ("force", "moment", "tissue_force", "bone_force", "energy_release_rate"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-        assert (a.time, a.cut_depth, a.n_contact, a.remaining_thickness, a.friction_force) == \
-            (b.time, b.cut_depth, b.n_contact, b.remaining_thickness, b.friction_force)
-        assert a.energies == b.energies
+        a, b = _step_both(ref, model, cfg, zk)
     assert len(calls) >= 20  # the approach took the short path (edge > 2 h_cut above the surface)
     assert b.n_contact > 0 and -b.force[2] > 1.0  # and the cut was reached and loaded
     np.testing.assert_array_equal(ref.displacements(), model.displacements())
@@ -191,13 +199,7 @@ def test_step_without_contact_skips_the_contact_phase_with_the_same_result():
     n_free = 0
     for zk in z:
         ref._pristine = model._pristine = False  # the full step, not the untouched-body path
-        a = ref.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
-        b = model.step(0.01, (cfg.y_cut, zk), (0.004, 0.0, 0.01))
-        for name in ("force", "moment", "tissue_force", "bone_force", "energy_release_rate"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-        assert (a.time, a.cut_depth, a.n_contact, a.iterations, a.friction_force) == \
-            (b.time, b.cut_depth, b.n_contact, b.iterations, b.friction_force)
-        assert a.energies == b.energies
+        a, b = _step_both(ref, model, cfg, zk)
         n_free += a.n_contact == 0
     np.testing.assert_array_equal(ref.displacements(), model.displacements())
     assert n_free >= 20 and len(skips) >= 20  # the air steps, before and after the cut
