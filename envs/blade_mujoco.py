@@ -220,12 +220,17 @@ class BladeScene:
                              float(m.actuator_forcerange[self._ax, 1]))
         self._velocity_limit = (float(m.actuator_ctrlrange[self._az, 1]),
                                 float(m.actuator_ctrlrange[self._ax, 1]))
-        self._warn_number = self.data.warning.number  # (a view of MjData's counters)
         self._warn_seen = np.zeros(len(self.data.warning), dtype=np.int64)
         self.reset()
         # the blade only translates: the arm from its centre of mass to the edge is constant
         self._arm = (self.data.site_xpos[self._edge_site] - self.data.xipos[self._blade_id]).copy()
         self._arm_world = tuple(self._arm.tolist())
+
+    @property
+    def _warn_number(self) -> NDArray[np.int32]:
+        """MjData's warning counters (a view, fetched anew: a view kept in an attribute would
+        outlive a pickled or copied MjData as a stale copy)."""
+        return self.data.warning.number
 
     # ------------------------------------------------------------------ building
     def _edit_spec(self, spec: mujoco.MjSpec, h, gravcomp: bool, force_limit, kv) -> None:

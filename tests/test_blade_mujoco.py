@@ -352,6 +352,21 @@ def test_pickle_round_trip_continues_identically():
     assert r1.depth == r2.depth and r1.x == r2.x
 
 
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_copied_model_still_sees_mujoco_warnings(how):
+    """A pickled or deep-copied coupled model has a new MjData: its health checks must read
+    that data's warning counters, not a stale copy (a NaN velocity: MuJoCo warns and resets its
+    state, time included, and the run must be reported unhealthy)."""
+    import copy
+    import pickle
+
+    c = CoupledBladeTissue(TissueConfig())
+    c2 = pickle.loads(pickle.dumps(c)) if how == "pickle" else copy.deepcopy(c)
+    c2.scene.data.qvel[c2.scene._dz] = np.nan
+    r = c2.step(0.0)
+    assert not r.healthy and "mjWARN_BADQVEL" in c2.health.reasons[0]
+
+
 def _kernel_args(c, **over):
     """Arguments of envs.coupling_kernels.linearised_substeps for the coupled model ``c``: zero
     load and tangents, no bone spring, unless overridden."""
