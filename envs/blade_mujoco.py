@@ -37,9 +37,10 @@ analysis with numbers in docs/coupling.md). Per control period T = n h:
    ``xfrc_applied`` is set and ``mj_forward`` refreshes the sensors, so the F/T reading of the
    period is consistent with the FE force at the period's end pose.
 
-Health: every substep checks MuJoCo's warning counters (bad qacc/qpos/qvel, ...) and the
-finiteness of the state; every period checks the FE result (convergence, finite forces), a
-force bound and a speed bound. Once unhealthy, :attr:`CoupledBladeTissue.healthy` stays False until ``reset``.
+Health: every substep checks MuJoCo's warning counters (bad qacc/qpos/qvel, ...) and that its
+time advanced (the compiled loop, :mod:`envs.coupling_kernels`); every period checks the
+finiteness of the state, the FE result (convergence, finite forces), a force bound and a speed
+bound. Once unhealthy, :attr:`CoupledBladeTissue.healthy` stays False until ``reset``.
 """
 
 from __future__ import annotations
