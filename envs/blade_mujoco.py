@@ -372,7 +372,8 @@ class BladeScene:
         try:
             vz, vx = float(v_z), float(v_x)
         except (TypeError, ValueError):
-            raise ValueError(f"command (v_z, v_x) must be 2 real numbers, got {(v_z, v_x)!r}") from None
+            raise ValueError(f"command (v_z, v_x) must be 2 real numbers, "
+                             f"got {(v_z, v_x)!r}") from None
         if not (math.isfinite(vz) and math.isfinite(vx)):
             raise ValueError(f"command (v_z, v_x) must be 2 finite numbers, got {(v_z, v_x)!r}")
         ctrl = self.data.ctrl
@@ -688,7 +689,8 @@ class CoupledBladeTissue:
         n_done, redos, status = linearised_substeps(
             *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
             d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
-            Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state, STATE_SIG, TIME_SIG, rec)
+            Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state, STATE_SIG,
+            TIME_SIG, rec)
         self.contact_redos += redos
         if self.record_substeps:
             self.substeps += [(*r[:7], bool(r[7])) for r in rec[:n_done].tolist()]

@@ -1,4 +1,5 @@
-"""The substep loop of the blade-tissue coupling, compiled: numba calling MuJoCo's C API.
+"""Compiled kernels of the blade-tissue coupling: the substep loop (numba calling MuJoCo's C
+API) and the bone contact depth of the coupling's unilateral spring.
 
 One control period of :class:`envs.blade_mujoco.CoupledBladeTissue` is ``frame_skip`` MuJoCo
 substeps, each with the cutting model's linearised reaction applied to the blade (the scheme:
@@ -12,9 +13,9 @@ model and data): ``mj_step`` and ``mj_getState`` / ``mj_setState``, with the ``M
 ``MjData`` addresses the bindings expose (``_address``). The function addresses are passed to
 the kernel as integers and called through a pointer of their C signature (the intrinsics
 below), so the compiled code holds no absolute address and can be cached on disk. (Passing the
-ctypes function objects instead, as numba allows, cost ~0.6 ms of argument typing per call.) The arrays it reads and writes (qpos, qvel, the blade's row of
-xfrc_applied, dof_damping, the warning counters) are the bindings' NumPy views of MjData and
-MjModel memory.
+ctypes function objects instead, as numba allows, cost ~0.6 ms of argument typing per call.)
+The arrays it reads and writes (qpos, qvel, the blade's row of xfrc_applied, dof_damping, the
+warning counters) are the bindings' NumPy views of MjData and MjModel memory.
 
 Frames: project coordinates (x along the blade, z = depth, down) for the reaction, MuJoCo world
 (z up) for what is written; ``slide_z = -depth``. Units SI (m, s, N).
@@ -122,8 +123,9 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
       (implicitfast: backward Euler on the linearised reaction);
     * the spring on/off and stick/slip states are guessed from the predicted end of the
       substep (near the bone, or with friction, the start state is saved with
-      ``mj_get_state`` into ``state``, components ``state_sig`` = STATE_SIG); a substep whose end contradicts a guess is redone from
-      the saved state with the other one (at most twice).
+      ``mj_get_state`` into ``state``, components ``state_sig`` = STATE_SIG); a substep whose
+      end contradicts a guess is redone from the saved state with the other one (at most
+      twice).
 
     m_addr / d_addr: MjModel / MjData addresses; qpos, qvel, xfrc (6,), damping (nv,) and
     ``warnings`` (the warning counters) are views into them; qz, qx, dz, dx the slides' qpos and
