@@ -89,20 +89,9 @@ def world_to_project(v: ArrayLike) -> NDArray[np.float64]:
     return np.asarray(v, dtype=float) @ R_WORLD  # R is symmetric and orthogonal
 
 
-def _finite_vec(name: str, v: ArrayLike, n: int) -> NDArray[np.float64]:
-    try:
-        a = np.asarray(v, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {n} real numbers, got {v!r}") from None
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
-    return a
-
-
 def _finite_scalars(name: str, v, n: int) -> list[float]:
-    """The ``n`` real numbers ``v`` (a sequence or array) as Python floats: the per-step
-    checks in scalar code (~5x cheaper than :func:`_finite_vec` there); ValueError naming
-    ``name`` otherwise."""
+    """The ``n`` real numbers ``v`` (a sequence or array) as Python floats (scalar code: the
+    per-step checks, ~5x cheaper than NumPy's); ValueError naming ``name`` otherwise."""
     try:
         out = [float(x) for x in np.reshape(v, -1).tolist()]
     except (TypeError, ValueError):
@@ -295,14 +284,14 @@ class BladeScene:
             for name in ("mount_z", "carriage_x", "blade"):
                 spec.body(name).gravcomp = 0.0
         if force_limit is not None:
-            fl = _finite_vec("force_limit", force_limit, 2)
-            if np.any(fl <= 0):
+            fl = _finite_scalars("force_limit", force_limit, 2)
+            if min(fl) <= 0:
                 raise ValueError(f"force_limit must be positive (F_z, F_x) in N, got {force_limit!r}")
             for name, f in (("v_z", fl[0]), ("v_x", fl[1])):
                 spec.actuator(name).forcerange = [-f, f]
         if kv is not None:
-            k = _finite_vec("kv", kv, 2)
-            if np.any(k <= 0):
+            k = _finite_scalars("kv", kv, 2)
+            if min(k) <= 0:
                 raise ValueError(f"kv must be positive (kv_z, kv_x) in N s/m, got {kv!r}")
             for name, g in (("v_z", k[0]), ("v_x", k[1])):
                 a = spec.actuator(name)
@@ -331,8 +320,8 @@ class BladeScene:
         if depth is None:
             depth = (float(self.config.initial_pose[1]) if self.config.initial_pose is not None
                      else -1e-3)
-        d = _finite_vec("depth", [depth], 1)[0]
-        xx = _finite_vec("x", [x], 1)[0]
+        d = _finite_scalars("depth", [depth], 1)[0]
+        xx = _finite_scalars("x", [x], 1)[0]
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self._qz] = -d
         self.data.qpos[self._qx] = xx
