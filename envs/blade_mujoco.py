@@ -214,7 +214,6 @@ class BladeScene:
         self.reset()
         # the blade only translates: the arm from its centre of mass to the edge is constant
         self._arm = (self.data.site_xpos[self._edge_site] - self.data.xipos[self._blade_id]).copy()
-        self._arm_world = tuple(self._arm.tolist())
 
     @property
     def _warn_number(self) -> NDArray[np.int32]:
@@ -386,7 +385,7 @@ class BladeScene:
                         mz: float) -> None:
         """:meth:`apply_cut_load` of checked, finite components (the coupling's own call)."""
         wx, wy, wz = fx, -fy, -fz  # R_WORLD = diag(1, -1, -1); scalar code: ~3x cheaper here
-        ax, ay, az = self._arm_world
+        ax, ay, az = self._arm.tolist()
         self.data.xfrc_applied[self._blade_id] = (wx, wy, wz, mx + ay * wz - az * wy,
                                                   -my + az * wx - ax * wz,
                                                   -mz + ax * wy - ay * wx)
