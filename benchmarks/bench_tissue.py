@@ -5,8 +5,9 @@ Scenario (dt = 10 ms, no cutting): the blade presses from 20 um above the surfac
 gives nodes, DOFs, steps per second of the 200 timed steps (one core: run with OMP/OPENBLAS
 threads = 1, set below) with and without the one-off work they include ("steady": less the
 dt = 10 ms factorization and the contact compliance columns, which a longer run amortizes), the
-split of the step time (solve = history force + contact-free prediction; contact = condensed
-Newton and its book-keeping; update = history and energy), the one-off factor time, and the force
+split of the step time (solve = the compiled solution phases: contact-free prediction, pins,
+condensed contact Newton, history update; update = energy account and result), the one-off
+factor time, and the force
 error against the finest mesh of the family: max over the history of |F - F_finest| /
 max |F_finest| for F_z and F_x. The floor of the issue (>= 1000 steps/s with <= 2 % force error
 for pressing and sliding without cutting) is checked on the pressing default mesh
@@ -100,7 +101,7 @@ def run(quick: bool = False, repeat: int = 1) -> list[dict]:
                     family=fam, blade=bname, h=h, nodes=model.n_nodes,
                     dofs=model._free_ip.size + model._free_ap.size, sps=sps,
                     steady=n / (tm["wall"] - tm["factor"]),
-                    solve=1e6 * tm["solve"] / n, contact=1e6 * tm["contact"] / n,
+                    solve=1e6 * tm["solve"] / n,
                     update=1e6 * tm["update"] / n, factor=1e3 * (tm["factor_first"] + tm["factor"]),
                     err_z=np.max(np.abs(F[:, 2] - Fref[:, 2])) / scale,
                     err_x=np.max(np.abs(F[:, 0] - Fref[:, 0])) / scale,
@@ -112,9 +113,9 @@ def run(quick: bool = False, repeat: int = 1) -> list[dict]:
 
 def table(rows: list[dict]) -> str:
     head = ("| family | blade | h_cut (mm) | nodes | free DOFs | steps/s | steady steps/s | "
-            "solve us | contact us | update us | factor ms | F_z end press (N) | err F_z | "
+            "solve us | update us | factor ms | F_z end press (N) | err F_z | "
             "err F_x |")
-    sep = "|" + "---|" * 14
+    sep = "|" + "---|" * 13
     out = [head, sep]
     for r in rows:
         mark = " (default)" if r["default"] else " (pressing default)" if r["pressing"] else ""
@@ -122,8 +123,8 @@ def table(rows: list[dict]) -> str:
                (f"{100 * r['err_z']:.1f}%", f"{100 * r['err_x']:.1f}%"))
         out.append(
             f"| {r['family']} | {r['blade']} | {r['h'] * 1e3:.4g}{mark} | {r['nodes']} | {r['dofs']} | "
-            f"{r['sps']:.0f} | {r['steady']:.0f} | {r['solve']:.0f} | {r['contact']:.0f} | "
-            f"{r['update']:.0f} | {r['factor']:.0f} | {r['Fz']:.4f} | {err[0]} | {err[1]} |")
+            f"{r['sps']:.0f} | {r['steady']:.0f} | {r['solve']:.0f} | {r['update']:.0f} | "
+            f"{r['factor']:.0f} | {r['Fz']:.4f} | {err[0]} | {err[1]} |")
     return "\n".join(out)
 
 

@@ -38,13 +38,14 @@ from envs.tissue.config import TissueConfig
 from envs.tissue.contact import ContactConvergenceError, ContactJumpError, not_converged
 from envs.tissue.element import D_G, M_VEC, element_matrices
 from envs.tissue.fracture import energy_release_rate, process_zone_update
-from envs.tissue.kernels import (contact_jump, contact_phase, contact_scatter, contact_select,
-                                 edge_normals, history_rhs, history_step, max_element_tresca)
+from envs.tissue.band import DTBSV
+from envs.tissue.kernels import edge_normals, history_rhs, max_element_tresca
 from envs.tissue.material import ShearProny, elastic_moduli, step_factors
 from envs.tissue.mesh import (BONE, TISSUE, Mesh, band_axis, boundary_edges, layered_axis,
                               half_mesh, node_tributary_length, structured_mesh)
 from envs.tissue.solver import SPDSolver, sweep_order
 from envs.tissue.pins import pin_system_inverse
+from envs.tissue.step_kernel import solve_step
 
 __all__ = ["TissueModel", "StepResult", "Energies", "ModelState", "build_mesh",
            "ContactConvergenceError", "XI_MAX"]
@@ -303,6 +304,14 @@ class TissueModel:
         self._active_version = -1  # (counts the active sets assembled: _rebuild)
         self._no_jinv = np.zeros((0, 0))
         self._no_nodes = np.zeros(0, dtype=np.int64)
+        self._no_forces = np.zeros((0, 3))
+        self._no_sel = np.zeros(0, dtype=bool)
+        # band factors passed to the compiled step when it does not use them
+        self._no_band = (np.zeros((2, 2), order="F"),) * 4
+        # a step with nothing in contact before it and no candidate penetrating its contact-free
+        # prediction takes that prediction as the solution, without the contact phase (what the
+        # phase returns after 0 iterations; False: always the phase, as tests compare)
+        self._skip_contact_free = True
         self._rebuild()
         self.reset()
 
@@ -463,6 +472,15 @@ class TissueModel:
         fac.dofs_ap = self._free_ap[lu_ap.order] if self.n_ap else self._free_ap
         fac.K_ap_fc = K_ap[self._free_ap][:, self._cons_ap].tocsr() if self.n_ap else None
         fac.a, fac.gam, fac.cw, fac.Gg, fac.sumGg = a, gam, cw, Gg, extra
+        # the compiled step's own prediction needs banded factors (see envs.tissue.band): their
+        # (lower, upper-or-lower) band arrays per block, or None for the general path
+        blocks = [lu for lu in (lu_ip, lu_ap) if lu is not None]
+        if all(lu.kind == "banded" for lu in blocks):
+            band = [(lu._c, lu._c if lu._cu is None else lu._cu) for lu in blocks]
+            band += [self._no_band[:2]] * (2 - len(band))
+            fac.band = band[0] + band[1]
+        else:
+            fac.band = None
         # a cut uses the control step, dt = 0 (releases), the two parts of the step that
         # crosses the bone surface and the halves of retried steps: keep them all
         if len(self._factors) >= 8:
@@ -478,7 +496,7 @@ class TissueModel:
             self._fill_cols(fac, nodes[slots < 0])
             dt_ = perf_counter() - t0
             self.timing["factor"] += dt_
-            self.timing["contact"] -= dt_
+            self.timing["solve"] -= dt_
             slots = fac.slot[nodes]
         return slots
 
@@ -549,6 +567,7 @@ class TissueModel:
         self._pin_force = np.zeros(self._plane.size)  # y force of the plane's pins, N/m
         self.deferred_releases = 0  # releases postponed because re-equilibration failed
         self.snap_events = 0  # accepted solution-branch jumps (see _advance_retry)
+        self.contact_free_steps = 0  # steps solved without the contact phase (see _solve)
         self._jump_guard = True
         self._bone_time = math.nan
         self._xi = 0.0  # slice-push ratio of the last step
@@ -562,9 +581,10 @@ class TissueModel:
 
     def reset_timing(self) -> None:
         """Zero :attr:`timing`: accumulated wall time (s) of the step phases "factor" (including
-        the contact compliance columns computed on first use), "solve" (history force and
-        contact-free prediction), "contact" and "update" (history and energy), and "steps"."""
-        self.timing = dict(factor=0.0, solve=0.0, contact=0.0, update=0.0, steps=0)
+        the contact compliance columns computed on first use), "solve" (contact-free prediction,
+        pins, contact and history update: :meth:`_solve`) and "update" (energy account and
+        result), and "steps"."""
+        self.timing = dict(factor=0.0, solve=0.0, update=0.0, steps=0)
 
     def snapshot(self) -> ModelState:
         """Deep copy of the full state (restore with :meth:`restore`)."""
@@ -913,126 +933,119 @@ class TissueModel:
         return self._advance(0.0, None if pose is None else self._checked_pose(pose), 0.0,
                              prescribed)
 
-    def _apply_forces(self, fac: _Factor, u_ip, u_ap, slots, forces, blade):
-        """u + K^-1 f for nodal forces ``forces`` (k, 3) (y, z, x; N/m) on the cached ``slots``,
-        and the screen of the contact candidates against ``blade`` (see contact_scatter)."""
-        if self.config.blade is None:
-            V, NR, r, cand, every = np.zeros((1, 2)), np.zeros((1, 2)), 0.0, self._no_nodes, \
-                np.ones(0, dtype=bool)
-        else:
-            V, NR, r, cand, every = self._verts, self._nr, self._r, self._cand, self._all_cand
-        return contact_scatter(u_ip, u_ap, forces, slots, fac.cols_ip, fac.cols_ap, self._free_ip,
-                               self._free_ap, bool(self.n_ap), cand, every,
-                               self.mesh.nodes, blade[0],
-                               blade[1], V, NR, r)[:2]
-
-    def _pin_prediction(self, fac: _Factor, u_ip, u_ap, blade):
-        """Hold the uncut part of the cut plane at u_y = 0 in the contact-free prediction (see
-        :mod:`envs.tissue.pins`). Returns (u_ip, u_ap, pins) with pins = None or (pinned plane
-        indices P, slots of their nodes, forces (|P|, 3))."""
+    def _pin_system(self, fac: _Factor):
+        """The pins holding the uncut part of the cut plane at u_y = 0 (see
+        :mod:`envs.tissue.pins`), cached in ``fac`` per pin version: None, or (S^-1 of their
+        system, pinned plane indices P, their nodes, the slots of their compliance columns)."""
         if fac.pins is None or fac.pins[0] != self._pin_version:
             P = np.flatnonzero(self._pinned)
             if P.size == 0:
                 fac.pins = (self._pin_version, None)
-                return u_ip, u_ap, None
+                return None
             nodes = self._plane[P]
             slots = self._ensure_cols(fac, nodes)  # (a node's slot never changes once made)
             fac.pins = (self._pin_version, pin_system_inverse(fac.W_ip, slots), P, nodes, slots)
-        if fac.pins[1] is None:
-            return u_ip, u_ap, None
-        _, Sinv, P, nodes, slots = fac.pins
-        # the pinned nodes' u_y is B u, and the multipliers are -S^-1 B u
-        forces = np.zeros((P.size, 3))
-        forces[:, 0] = -(Sinv @ u_ip[2 * nodes])
-        u_ip, u_ap = self._apply_forces(fac, u_ip, u_ap, slots, forces, blade)
-        return u_ip, u_ap, (P, slots, forces)
+        return None if fac.pins[1] is None else fac.pins[1:]
 
-    def _contact_free(self) -> bool:
-        """No node was in contact with the blade after the last step (no stick anchor)."""
-        return bool(np.isnan(self._anchor[:, 0]).all())
+    def _predict(self, fac: _Factor) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Contact-free prediction (u_ip, u_ap) of the step: K^-1 (-r_hist) with the prescribed
+        values (the general path; :func:`envs.tissue.step_kernel.solve_step` computes it for
+        banded factors without prescribed values, the same numbers)."""
+        p = self.prony
+        preds = []
+        for blk, free, cons, lu, Kfc, dofs in (
+                (self._ip, self._free_ip, self._cons_ip, fac.lu_ip, fac.K_ip_fc, fac.dofs_ip),
+                (self._ap, self._free_ap, self._cons_ap, fac.lu_ap, fac.K_ap_fc, fac.dofs_ap)):
+            if not blk.n:
+                preds.append(blk.u)
+                continue
+            if blk is self._ap and self._ap_quiet and not self._any_prescribed:
+                preds.append(np.zeros(blk.n))  # no antiplane history or load yet: u_free = 0
+                continue
+            # right-hand side built directly in the factor's elimination order (dofs = free[order])
+            u_new = blk.uP.copy()
+            if p.n_modes:
+                rhs = history_rhs(fac.a @ blk.Kq, blk.KGu, fac.sumGg, dofs)
+            else:
+                rhs = np.zeros(free.size)
+            if self._any_prescribed:
+                rhs -= (Kfc @ blk.uP[cons])[lu.order]
+            if free.size:
+                u_new[dofs] = lu.solve_ordered(rhs)
+            preds.append(u_new)
+        return preds[0], preds[1]
 
-    def _contact(self, fac: _Factor, blade_new, u_ip_new, u_ap_new, dt, pins):
-        """Condensed contact solve of one step on the candidates near the blade.
-
-        Screens the candidates against the contact-free prediction (u_ip_new, u_ap_new, with the
-        pins already applied), solves the selected set S and enlarges it while other candidates
-        penetrate, and books the result (:func:`envs.tissue.kernels.contact_phase`; compliance
-        columns missing for S are computed here). With pins (from :meth:`_pin_prediction`) the
-        set is solved with the compliance of the pinned body and the pin forces the contact
-        forces cause are applied with them. Returns (the tuple of
-        :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap with the
-        contact forces applied, pin forces (|P|, 3) or None)."""
+    def _solve(self, fac: _Factor, dt: float, blade_new: NDArray[np.float64]):
+        """The solution phases of a step (:func:`envs.tissue.step_kernel.solve_step`: prediction,
+        pins, contact, branch-jump check, history update), with the compliance columns a new
+        contact set needs and the errors raised here. Updates the contact solver's caches (in
+        ``fac`` and the chord start); the caller books the rest. Returns (the account tuple of
+        :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap, pin forces
+        (plane indices P, their forces (|P|, 3) with the contact's) or None without pins, du_ip,
+        du_ap, viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
+        not updated)."""
         cfg = self.config
         ip, ap = self._ip, self._ap
-        has_ap = bool(self.n_ap)
-        c = self._cand
-        margin = 2.0 * cfg.h_cut + math.hypot(blade_new[0] - self._blade[0],
-                                              blade_new[1] - self._blade[1])
-        sel, clear = contact_select(self.mesh.nodes, u_ip_new, c, blade_new[0], blade_new[1],
-                                    self._verts, self._nr, self._r, margin)
-        if clear and self._contact_free():
-            # nothing touched the blade before this step and nothing penetrates it in the
-            # contact-free prediction: that prediction is the solution (what the contact phase
-            # would return after 0 iterations, computed without it: about half the contact
-            # phases of random-action episodes; the same numbers, tested)
-            S = c[sel]
-            if S.size:  # the phase's record of its set: its chord start, if it still fits
-                keep = (self._jinv is not None and self._jinv.shape[0] == 3 * S.size
-                        and np.array_equal(S, self._jinv_nodes))
-                self._jinv, self._jinv_nodes = (self._jinv if keep else self._no_jinv), S
-            N = self.n_nodes
-            z3 = np.zeros(3)
-            account = (np.zeros(self.n_ip), np.zeros(self.n_ap), np.full((N, 3), np.nan),
-                       np.zeros(N), z3, z3.copy(), z3.copy(), 0.0, 0, False, 0.0, 0.0, 0.0,
-                       np.zeros(N))
-            return account, 0, u_ip_new, u_ap_new, None if pins is None else pins[2].copy()
-        tol = cfg.contact_tol * cfg.h_cut
-        max_iter = int(cfg.contact_max_iter)
-        jinv = self._jinv if self._jinv is not None else self._no_jinv
+        p = self.prony
+        pins = self._pin_system(fac)
         if pins is None:
-            pin_slots, pin_Sinv = self._no_nodes, self._no_jinv
+            pin_Sinv, pin_nodes, pin_slots = self._no_jinv, self._no_nodes, self._no_nodes
         else:
-            pin_slots, pin_Sinv = pins[1], fac.pins[1]
+            pin_Sinv, _, pin_nodes, pin_slots = pins
+        if cfg.blade is None:
+            V, NR, r, cand, every = np.zeros((1, 2)), np.zeros((1, 2)), 0.0, self._no_nodes, \
+                np.ones(0, dtype=bool)
+        else:
+            V, NR, r, cand, every = self._verts, self._nr, self._r, self._cand, self._all_cand
         if fac.pins_seen != self._pin_version:  # the cached W f products assumed other pins
             fac.W_nodes, fac.Wf_f, fac.pins_seen = self._no_nodes, np.zeros(0), self._pin_version
-        attempt, status = 0, 1
-        while status == 1:
-            (status, attempt, sel, S, u_ip_c, u_ap_c, account, iters, jinv_new, fac.W_S,
-             fac.W_nodes, fac.Wf_f, fac.Wf, u, f, gap, rn, lam_c) = contact_phase(
-                sel, attempt, c, fac.slot, self.mesh.nodes, u_ip_new, u_ap_new, ip.u, ap.u,
-                fac.W_ip, fac.W_ap, fac.cols_ip, fac.cols_ap, self._free_ip, self._free_ap,
-                self._anchor, self._blade, blade_new, ip.f_c, ap.f_c, self._ft_prev, self._kn,
-                self._kt, self._bone_node, self._trib, self._verts, self._nr, self._r,
-                cfg.blade.mu, tol, max_iter, has_ap, fac.W_nodes, fac.W_S,
-                self._jinv_nodes, jinv, fac.Wf_f, fac.Wf, pin_slots, pin_Sinv, self._pen_prev)
-            if status == 1:  # compliance columns missing for some node of S
-                self._ensure_cols(fac, S)
+        band = fac.band if not self._any_prescribed else None
+        if band is None:
+            u_ip0, u_ap0 = self._predict(fac)
+            band = self._no_band
+        else:
+            u_ip0, u_ap0 = ip.u, ap.u
+        tol = cfg.contact_tol * cfg.h_cut
+        max_iter = int(cfg.contact_max_iter)
+        KGi, KGa = self.KG_ip, self.KG_ap
+        resume, pin_forces, sel, attempt = False, self._no_forces, self._no_sel, 0
+        while True:
+            (status, attempt, sel, S, u_ip, u_ap, pin_forces, account, iters, jinv, fac.W_S,
+             fac.W_nodes, fac.Wf_f, fac.Wf, u, f, gap, rn, lam, jump, limit, du_ip, du_ap, visc,
+             s_ip, s_ap, ip_done, ap_done, skipped) = solve_step(
+                resume, fac.band is None or self._any_prescribed, u_ip0, u_ap0, pin_forces, sel,
+                attempt, DTBSV, fac.a, fac.sumGg, ip.uP, ap.uP, fac.dofs_ip, fac.dofs_ap, *band,
+                self._ap_quiet, pin_nodes, pin_slots, pin_Sinv, cfg.blade is not None,
+                self._skip_contact_free, cand, every, fac.slot, self.mesh.nodes, ip.u, ap.u, fac.W_ip, fac.W_ap, fac.cols_ip,
+                fac.cols_ap, self._free_ip, self._free_ap, self._anchor, self._blade, blade_new,
+                ip.f_c, ap.f_c, self._ft_prev, self._kn, self._kt, self._bone_node, self._trib,
+                V, NR, r, cfg.blade.mu if cfg.blade is not None else 0.0, tol, max_iter,
+                bool(self.n_ap), fac.W_nodes, fac.W_S, self._jinv_nodes,
+                self._jinv if self._jinv is not None else self._no_jinv, fac.Wf_f, fac.Wf,
+                self._pen_prev, cfg.h_cut, self.fracture is not None and self._jump_guard,
+                p.n_modes, KGi.indptr, KGi.indices, KGi.data, ip.q, ip.Kq, ip.KGu, KGa.indptr,
+                KGa.indices, KGa.data, ap.q, ap.Kq, ap.KGu, fac.Gg, fac.gam, fac.cw, p.G_i,
+                self._ap_quiet, self._any_prescribed)
+            if status != 1:
+                break
+            self._ensure_cols(fac, S)  # compliance columns missing for some node of S
+            resume, u_ip0, u_ap0 = True, u_ip, u_ap
         if status == 2:
             err = not_converged(max_iter, tol, u, f, gap, rn, iters)
             err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
             raise err
         if status == 3:
-            raise ContactConvergenceError("contact set did not settle", {"nodes": c[sel]})
-        if self.fracture is not None and self._jump_guard and S.size:
-            # in a cut, a face node that stays in contact through a quasi-static step moves by
-            # about the blade's travel; one that moved much further jumped to another solution
-            # branch (around the sharp edge's apex to the other flank): reject the solution, so
-            # that the step is retried in substeps
-            jump = contact_jump(S, u, gap, self._anchor, ip.u, ap.u, has_ap)
-            travel = math.hypot(blade_new[0] - self._blade[0], blade_new[1] - self._blade[1])
-            limit = travel + abs(blade_new[2] - self._blade[2]) + 3.0 * cfg.h_cut
-            if jump > limit:
-                raise ContactJumpError(
-                    f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
-                    {"u": u, "f": f, "time": self._time + dt, "pose": blade_new.copy(),
-                     "nodes": S.copy(), "iterations": iters})
+            raise ContactConvergenceError("contact set did not settle", {"nodes": cand[sel]})
+        if status == 4:
+            raise ContactJumpError(
+                f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
+                {"u": u, "f": f, "time": self._time + dt, "pose": blade_new.copy(),
+                 "nodes": S.copy(), "iterations": iters})
         if S.size:
-            self._jinv, self._jinv_nodes = jinv_new, S
-        lam = None
-        if pins is not None:
-            lam = pins[2].copy()
-            lam[:, 0] += lam_c
-        return account, iters, u_ip_c, u_ap_c, lam
+            self._jinv, self._jinv_nodes = jinv, S
+        self.contact_free_steps += skipped
+        return (account, iters, u_ip, u_ap, None if pins is None else (pins[1], lam), du_ip,
+                du_ap, visc, s_ip if ip_done else None, s_ap if ap_done else None)
 
     def _advance(self, dt: float, pose: NDArray[np.float64] | None, vx: float,
                  prescribed) -> StepResult:
@@ -1061,49 +1074,13 @@ class TissueModel:
         t1 = perf_counter()
         tm["factor"] += t1 - t0
         p = self.prony
-        a, gam, cw, Gg = fac.a, fac.gam, fac.cw, fac.Gg
-        # ---- history force and contact-free prediction, per block
-        preds = []
-        for blk, free, cons, lu, Kfc, dofs in (
-                (ip, self._free_ip, self._cons_ip, fac.lu_ip, fac.K_ip_fc, fac.dofs_ip),
-                (ap, self._free_ap, self._cons_ap, fac.lu_ap, fac.K_ap_fc, fac.dofs_ap)):
-            if not blk.n:
-                preds.append(blk.u)
-                continue
-            if blk is ap and self._ap_quiet and not self._any_prescribed:
-                preds.append(np.zeros(blk.n))  # no antiplane history or load yet: u_free = 0
-                continue
-            # right-hand side built directly in the factor's elimination order (dofs = free[order])
-            u_new = blk.uP.copy()
-            if p.n_modes:
-                rhs = history_rhs(a @ blk.Kq, blk.KGu, fac.sumGg, dofs)
-            else:
-                rhs = np.zeros(free.size)
-            if self._any_prescribed:
-                rhs -= (Kfc @ blk.uP[cons])[lu.order]
-            if free.size:
-                u_new[dofs] = lu.solve_ordered(rhs)
-            preds.append(u_new)
-        u_ip_new, u_ap_new = preds
+        # ---- prediction, pins, contact and history update (one compiled call)
         blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
-        u_ip_new, u_ap_new, pins = self._pin_prediction(fac, u_ip_new, u_ap_new, blade_new)
-        lam = None if pins is None else pins[2]
+        ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
+          bone_contact, pen_energy, fric_work, w_blade, pen_new), iters, u_ip_new, u_ap_new,
+         pin_forces, du_ip, du_ap, visc, s_ip, s_ap) = self._solve(fac, dt, blade_new)
         t2 = perf_counter()
         tm["solve"] += t2 - t1
-        # ---- contact
-        pen_energy, fric_work, w_blade, iters = 0.0, 0.0, 0.0, 0
-        if cfg.blade is not None:
-            ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
-              bone_contact, pen_energy, fric_work, w_blade, pen_new), iters, u_ip_new,
-             u_ap_new, lam) = self._contact(fac, blade_new, u_ip_new, u_ap_new, dt, pins)
-        else:
-            f_ip = np.zeros(self.n_ip)
-            f_ap = np.zeros(self.n_ap)
-            f_tissue, f_bone, moment = np.zeros(3), np.zeros(3), np.zeros(3)
-            contact_len, n_contact, bone_contact = 0.0, 0, False
-            new_anchor = self._anchor
-            ft_new = self._ft_prev
-            pen_new = self._pen_prev
         # rigid foundation: a stiff obstacle at z = tissue_thickness
         fo = 0.0
         if cfg.blade is not None and not cfg.has_bone:
@@ -1117,26 +1094,15 @@ class TissueModel:
             # rigid-foundation obstacle work (z only)
             w_blade += 0.5 * (self._fo_prev + fo) * (blade_new[1] - self._blade[1])
         self._fo_prev = fo
-        t3 = perf_counter()
-        tm["contact"] += t3 - t2
-        # ---- history update and energies
+        # ---- energies and the new state
         L = self._L
-        visc = 0.0
         parts = []  # stored-energy terms, J/m (elastic parts evaluated on demand)
-        for blk, u_new, f_c, cons in ((ip, u_ip_new, f_ip, self._cons_ip),
-                                      (ap, u_ap_new, f_ap, self._cons_ap)):
-            if not blk.n:
-                continue
-            if blk is ap and self._ap_quiet and not self._any_prescribed and not u_new.any():
-                continue  # still no antiplane motion: nothing to update
-            KG = self.KG_ip if blk is ip else self.KG_ap
-            if p.n_modes:  # du, K_G du and the history recursion in one compiled pass
-                du, v_, s_ = history_step(KG.indptr, KG.indices, KG.data, u_new, blk.u, blk.q,
-                                          blk.Kq, blk.KGu, a, Gg, gam, cw, p.G_i)
-                visc += v_
+        for blk, u_new, f_c, cons, du, s_ in ((ip, u_ip_new, f_ip, self._cons_ip, du_ip, s_ip),
+                                              (ap, u_ap_new, f_ap, self._cons_ap, du_ap, s_ap)):
+            if s_ is None:
+                continue  # not updated: no DOFs, or still no antiplane motion
+            if p.n_modes:
                 parts.append(s_)
-            else:
-                du = u_new - blk.u
             Kel = self.Kel_ip if blk is ip else self.Kel_ap
             if self._any_prescribed and cons.size:
                 Ku = Kel @ u_new
@@ -1177,9 +1143,10 @@ class TissueModel:
         self._anchor = new_anchor
         self._ft_prev = ft_new
         self._pen_prev = pen_new
-        if lam is not None:  # pin forces of the uncut plane
+        if pin_forces is not None:  # pin forces of the uncut plane
+            P, lam = pin_forces
             self._pin_force[:] = 0.0
-            self._pin_force[pins[0]] = lam[:, 0]
+            self._pin_force[P] = lam[:, 0]
         if bone_contact and math.isnan(self._bone_time):
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
@@ -1188,7 +1155,7 @@ class TissueModel:
             self._pristine = not (n_contact or ip.u.any() or (self.n_ap and ap.u.any())
                                   or self._any_prescribed or self._pz.any())
         self._time += dt
-        tm["update"] += perf_counter() - t3
+        tm["update"] += perf_counter() - t2
         tm["steps"] += 1
         order, scale, sym, L = self._to_blade, self._force_scale, self._sym, cfg.length_x
         F_pl = -f_on_body[order] * scale

@@ -183,15 +183,12 @@ def test_untouched_body_skips_the_solve_with_the_same_result(monkeypatch):
 
 def test_step_without_contact_skips_the_contact_phase_with_the_same_result():
     """No node touched the blade before the step and none penetrates it in the contact-free
-    prediction: _contact then takes that prediction as the solution without the contact phase.
+    prediction: the step then takes that prediction as the solution without the contact phase.
     The results must be those of the contact phase, bit for bit: pressing in, withdrawing above
     the relaxing (no longer untouched) body, pressing in again, with slicing."""
     cfg = cutting_config("fast")
     ref, model = TissueModel(cfg), TissueModel(cfg)
-    ref._contact_free = lambda: False  # always the contact phase
-    skips = []
-    real = model._contact_free
-    model._contact_free = lambda: skips.append(1) or real()
+    ref._skip_contact_free = False  # always the contact phase
     # (0.1 mm steps that avoid an edge exactly on the surface: with slicing, that one pose
     # makes the contact Newton cycle, with and without the skip)
     z = np.concatenate([np.linspace(-1.23e-3, 0.77e-3, 21), np.linspace(0.67e-3, -1.53e-3, 23),
@@ -202,7 +199,8 @@ def test_step_without_contact_skips_the_contact_phase_with_the_same_result():
         a, b = _step_both(ref, model, cfg, zk)
         n_free += a.n_contact == 0
     np.testing.assert_array_equal(ref.displacements(), model.displacements())
-    assert n_free >= 20 and len(skips) >= 20  # the air steps, before and after the cut
+    # the air steps, before and after the cut
+    assert n_free >= 20 and model.contact_free_steps >= 20 and ref.contact_free_steps == 0
     assert b.n_contact > 0 and model.cut_depth > 0.5e-3
 
 
