@@ -204,6 +204,34 @@ def test_step_without_contact_skips_the_contact_phase_with_the_same_result():
     assert b.n_contact > 0 and model.cut_depth > 0.5e-3
 
 
+def test_compiled_prediction_equals_the_python_prediction(monkeypatch):
+    """The compiled step computes the contact-free prediction itself for banded factors
+    (BLAS dtbsv from numba); TissueModel._predict computes it in Python (the path of prescribed
+    values and SuperLU factors). Forcing every factor onto the Python path must give the same
+    cut bit for bit: pressing, slicing, releases of the cut front."""
+    cfg = cutting_config("fast")
+    ref, model = TissueModel(cfg), TissueModel(cfg)
+    calls = []
+    real = TissueModel._predict
+    monkeypatch.setattr(TissueModel, "_predict",
+                        lambda self, fac: calls.append(1) or real(self, fac))
+    real_factor = TissueModel._factor
+
+    def python_path(self, dt):
+        fac = real_factor(self, dt)
+        if self is ref:
+            fac.band = None
+        return fac
+
+    monkeypatch.setattr(TissueModel, "_factor", python_path)
+    for zk in np.linspace(-0.53e-3, 2.47e-3, 31):
+        ref._pristine = model._pristine = False
+        _step_both(ref, model, cfg, zk)
+    np.testing.assert_array_equal(ref.displacements(), model.displacements())
+    assert len(calls) >= 31  # every step of ref (and releases) took the Python prediction
+    assert model.cut_depth > 1e-3  # and the front was released several times
+
+
 def test_compiled_release_check_equals_the_numpy_tresca():
     """The release check's compiled max Tresca (kernels.max_element_tresca) is the NumPy path's
     TissueModel.tresca(...).max(): the same formulas in another order, so round-off only (1e-12
