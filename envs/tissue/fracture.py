@@ -21,7 +21,8 @@ def energy_release_rate(tie_force: NDArray[np.float64], opening: NDArray[np.floa
 
     tie_force : (3,) (y, z, x) force the constraints of the front pair exert on its right copy
         (the +y face to be), N/m. opening : (3,) displacement jump u_R - u_L of the pair just
-        behind the front, m. da : the element length ahead of the front, m (> 0).
+        behind the front, m. da : the element length ahead of the front, m (> 0). (Scalars or
+        any matching shapes work per mode: a front loaded in mode I only passes the y parts.)
 
     Releasing the front pair lets this force relax to zero while the faces open by about the
     opening behind, so the work released per unit crack advance is -tie_force . opening /

@@ -253,10 +253,10 @@ class TissueModel:
             self._sym = 2.0
         self._L = config.length_x * self._sym  # per-unit-length results -> N, J
         # (y, z, x) body forces -> (x, y, z) forces on the blade of the whole body: the half's
-        # F_y is 0 by symmetry (factors 0, 1, 2: exact in any order of the products)
-        self._to_blade = np.array([2, 0, 1])
-        self._force_scale = (np.array([2.0, 0.0, 2.0]) if self._sym != 1.0 else np.ones(3))
-        self._moment_scale = (np.array([0.0, 2.0, 0.0]) if self._sym != 1.0 else np.ones(3))
+        # F_y (and moments other than M_y) are 0 by symmetry (factors 0, 1, 2: exact in any
+        # order of the products)
+        self._force_scale_t = (2.0, 0.0, 2.0) if self._sym != 1.0 else (1.0, 1.0, 1.0)
+        self._moment_scale_t = (0.0, 2.0, 0.0) if self._sym != 1.0 else (1.0, 1.0, 1.0)
         self._pinned = np.ones(self._plane.size, dtype=bool)
         self._pin_version = 0  # bumped whenever the pinned set or the surface changes
         self._surface_of = None  # active set the cached surface data were made for
@@ -863,12 +863,12 @@ class TissueModel:
             ahead = False
             if j > 0 and not by_edge:
                 # mirror image of the half: the opening behind is -2 u_y, the force on the
-                # (mirrored) right face minus the pin force
+                # (mirrored) right face minus the pin force; both along y, so mode I only
+                # (G_II = G_III = 0)
                 da = self._row_z[j + 1] - self._row_z[j]
                 u_behind = self._ip.u[2 * self._plane[j - 1]]
-                G[:3] = energy_release_rate(np.array([-self._pin_force[j], 0.0, 0.0]),
-                                            np.array([-2.0 * u_behind, 0.0, 0.0]), da)
-                ahead = float(G[:3].sum()) >= fr.G_c
+                G[0] = energy_release_rate(-self._pin_force[j], -2.0 * u_behind, da)
+                ahead = G[0] >= fr.G_c
             if not (by_edge or ahead):
                 break
             res_new = self._release(j, "removed" if by_edge else "fracture")
@@ -1082,15 +1082,15 @@ class TissueModel:
         t2 = perf_counter()
         tm["solve"] += t2 - t1
         # rigid foundation: a stiff obstacle at z = tissue_thickness
-        fo = 0.0
+        fo, on_base = 0.0, False
         if cfg.blade is not None and not cfg.has_bone:
             pen = blade_new[1] - cfg.tissue_thickness
             if pen > 0.0:
+                on_base = True
                 k_f = cfg.penalty_factor * (p.K + 4.0 / 3.0 * p.G0) / self._sym
                 fo = k_f * pen  # force pushing the blade up (on blade: -z), N/m
                 pen_energy += 0.5 * k_f * pen * pen
                 bone_contact = True
-                f_bone = f_bone + np.array([0.0, fo, 0.0])  # equivalent force "on the body"
             # rigid-foundation obstacle work (z only)
             w_blade += 0.5 * (self._fo_prev + fo) * (blade_new[1] - self._blade[1])
         self._fo_prev = fo
@@ -1117,6 +1117,13 @@ class TissueModel:
                 parts.append((Kel, u_new))
             blk.u = u_new
             blk.f_c = f_c
+        # the forces on the body (y, z, x), N/m, in scalar code (~10x cheaper than NumPy on
+        # 3-vectors); the equivalent force of the rigid foundation goes with the bone's, the
+        # edge process zone's with the tissue's (the "+ 0.0" as the vector sums had it)
+        ty, tz, tx = f_tissue.tolist()
+        by, bz, bx = f_bone.tolist()
+        if on_base:
+            by, bz, bx = by + 0.0, bz + fo, bx + 0.0
         pz_stored = 0.0
         if self.fracture is not None and not self._pinned[0]:
             # the edge process zone (cutting force of the separating tissue, docs/cutting.md)
@@ -1131,10 +1138,10 @@ class TissueModel:
                 self._E["fracture"] += diss * L
                 self._pz[:] = (depth, Fn, Fx, pz_stored)
             pz_stored = self._pz[3]
-            f_tissue = f_tissue + np.array([0.0, self._pz[1], self._pz[2]])
-        f_on_body = f_tissue + f_bone
+            ty, tz, tx = ty + 0.0, tz + self._pz[1], tx + self._pz[2]
+        fy, fz, fx = ty + by, tz + bz, tx + bx
         self._E["external_work"] += w_blade * L
-        self._f_tissue_prev = f_on_body
+        self._f_tissue_prev = np.array([fy, fz, fx])
         self._E["viscous"] += visc * L
         self._E["friction"] += fric_work * L
         self._E["penalty"] = pen_energy * L
@@ -1157,15 +1164,19 @@ class TissueModel:
         self._time += dt
         tm["update"] += perf_counter() - t2
         tm["steps"] += 1
-        order, scale, sym, L = self._to_blade, self._force_scale, self._sym, cfg.length_x
-        F_pl = -f_on_body[order] * scale
+        # on the blade, in its (x, y, z) order, the half model's share doubled
+        (s0, s1, s2), (m0, m1, m2), sym, L = self._force_scale_t, self._moment_scale_t, \
+            self._sym, cfg.length_x
+        F_pl = (-fx * s0, -fy * s1, -fz * s2)
+        mx, my, mz = moment.tolist()
         return StepResult(
-            time=self._time, force=F_pl * L, moment=moment * self._moment_scale * L,
+            time=self._time, force=np.array([F_pl[0] * L, F_pl[1] * L, F_pl[2] * L]),
+            moment=np.array([mx * m0 * L, my * m1 * L, mz * m2 * L]),
             contact_length=contact_len * sym,
-            tissue_force=-f_tissue[order] * scale * L,
-            bone_force=-f_bone[order] * scale * L,
+            tissue_force=np.array([-tx * s0 * L, -ty * s1 * L, -tz * s2 * L]),
+            bone_force=np.array([-bx * s0 * L, -by * s1 * L, -bz * s2 * L]),
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
-            force_per_length=F_pl, cut_depth=self.cut_depth,
+            force_per_length=np.array(F_pl), cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
             energy_release_rate=np.zeros(4), friction_force=float(ft_new.sum()) * sym * cfg.length_x,
             account=dict(self._E))
