@@ -983,7 +983,8 @@ class TissueModel:
         :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap, pin forces
         (plane indices P, their forces (|P|, 3) with the contact's) or None without pins, du_ip,
         du_ap, viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
-        not updated)."""
+        not updated); the account's f_tissue and f_bone ((y, z, x), N/m) and moment come as
+        3-tuples of floats."""
         cfg = self.config
         ip, ap = self._ip, self._ap
         p = self.prony
@@ -1011,7 +1012,7 @@ class TissueModel:
         resume, pin_forces, sel, attempt = False, self._no_forces, self._no_sel, 0
         while True:
             (status, attempt, sel, S, u_ip, u_ap, pin_forces, account, iters, jinv, fac.W_S,
-             fac.W_nodes, fac.Wf_f, fac.Wf, u, f, gap, rn, lam, jump, limit, du_ip, du_ap, visc,
+             fac.W_nodes, fac.Wf_f, fac.Wf, iterate, rn, lam, jump, limit, du_ip, du_ap, visc,
              s_ip, s_ap, ip_done, ap_done, skipped) = solve_step(
                 resume, fac.band is None or self._any_prescribed, u_ip0, u_ap0, pin_forces, sel,
                 attempt, DTBSV, fac.a, fac.sumGg, ip.uP, ap.uP, fac.dofs_ip, fac.dofs_ap, *band,
@@ -1030,8 +1031,9 @@ class TissueModel:
                 break
             self._ensure_cols(fac, S)  # compliance columns missing for some node of S
             resume, u_ip0, u_ap0 = True, u_ip, u_ap
+        u, f = iterate[:, :3], iterate[:, 3:6]  # (the last iterate, for the errors)
         if status == 2:
-            err = not_converged(max_iter, tol, u, f, gap, rn, iters)
+            err = not_converged(max_iter, tol, u, f, iterate[:, 6], rn, iters)
             err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
             raise err
         if status == 3:
@@ -1120,8 +1122,8 @@ class TissueModel:
         # the forces on the body (y, z, x), N/m, in scalar code (~10x cheaper than NumPy on
         # 3-vectors); the equivalent force of the rigid foundation goes with the bone's, the
         # edge process zone's with the tissue's (the "+ 0.0" as the vector sums had it)
-        ty, tz, tx = f_tissue.tolist()
-        by, bz, bx = f_bone.tolist()
+        ty, tz, tx = f_tissue
+        by, bz, bx = f_bone
         if on_base:
             by, bz, bx = by + 0.0, bz + fo, bx + 0.0
         pz_stored = 0.0
@@ -1168,7 +1170,7 @@ class TissueModel:
         (s0, s1, s2), (m0, m1, m2), sym, L = self._force_scale_t, self._moment_scale_t, \
             self._sym, cfg.length_x
         F_pl = (-fx * s0, -fy * s1, -fz * s2)
-        mx, my, mz = moment.tolist()
+        mx, my, mz = moment
         return StepResult(
             time=self._time, force=np.array([F_pl[0] * L, F_pl[1] * L, F_pl[2] * L]),
             moment=np.array([mx * m0 * L, my * m1 * L, mz * m2 * L]),
