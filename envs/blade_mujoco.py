@@ -55,8 +55,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from envs.coupling_kernels import (MUJOCO_C, RECORD_COLUMNS, STATE_SIG, TIME_SIG,
-                                   linearised_substeps, lowest_contact_depth)
+from envs.coupling_kernels import (MJ_FORWARD, MUJOCO_C, RECORD_COLUMNS, STATE_SIG, TIME_SIG,
+                                   end_period, ft_reading, linearised_substeps,
+                                   lowest_contact_depth, write_cut_load)
 from envs.tissue import ContactConvergenceError, StepResult, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, outline, signed_distance
 from envs.tissue.mesh import BONE, boundary_edges
@@ -379,28 +380,14 @@ class BladeScene:
         Written to ``xfrc_applied`` of the blade body (world frame, at its centre of mass)."""
         fx, fy, fz = _finite_scalars("force", force, 3)
         mx, my, mz = (0.0, 0.0, 0.0) if moment is None else _finite_scalars("moment", moment, 3)
-        self._write_cut_load(fx, fy, fz, mx, my, mz)
-
-    def _write_cut_load(self, fx: float, fy: float, fz: float, mx: float, my: float,
-                        mz: float) -> None:
-        """:meth:`apply_cut_load` of checked, finite components (the coupling's own call)."""
-        wx, wy, wz = fx, -fy, -fz  # R_WORLD = diag(1, -1, -1); scalar code: ~3x cheaper here
-        ax, ay, az = self._arm.tolist()
-        self.data.xfrc_applied[self._blade_id] = (wx, wy, wz, mx + ay * wz - az * wy,
-                                                  -my + az * wx - ax * wz,
-                                                  -mz + ax * wy - ay * wx)
+        write_cut_load(self.data.xfrc_applied[self._blade_id], self._arm, fx, fy, fz, mx, my, mz)
 
     def read_ft(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """F/T sensor reading: (force (3,) N, torque (3,) N m) that the tool exerts ON the mount
         flange, in project axes (torque about the flange point). Quasi-statically
         force = F_cut + m_tool g (g along +depth). Copies of ``MjData.sensordata``."""
-        sd = self.data.sensordata
-        # MuJoCo's force/torque sensors report the parent-on-child interaction in the site
-        # frame (= world axes here); the tool-on-mount load is its negative.
-        fx, fy, fz = sd[self._s_force:self._s_force + 3].tolist()
-        tx, ty, tz = sd[self._s_torque:self._s_torque + 3].tolist()
-        # -R_WORLD v, R_WORLD = diag(1, -1, -1) (scalar code: ~4x cheaper than world_to_project)
-        return np.array([-fx, fy, fz]), np.array([-tx, ty, tz])
+        r = ft_reading(self.data.sensordata, self._s_force, self._s_torque)
+        return np.array(r[:3]), np.array(r[3:])
 
     def set_implicit_stiffness(self, k_z: float, k_x: float) -> None:
         """Tangent stiffness (N/m, >= 0) of the external load along depth and slicing, to be
@@ -737,10 +724,11 @@ class CoupledBladeTissue:
             self._F_bone = np.zeros(3)
             self._z_c = self._geo_contact_depth()
         self._last_fe = res
-        sc._write_cut_load(*fm)
-        sc.set_implicit_stiffness(0.0, 0.0)
-        sc.forward()
-        return self._result(tuple(warns), res)
+        # the new load, the implicit tangents off, mj_forward and the sensors, in one call
+        readings = end_period(MJ_FORWARD, m._address, d._address, d.xfrc_applied[bid], sc._arm,
+                              *fm, m.dof_damping, dz_, dx_, d.sensordata, sc._s_force,
+                              sc._s_torque, d.actuator_force, sc._az, sc._ax)
+        return self._result(tuple(warns), res, readings)
 
     def _fe_step(self, T: float, z: float, vel: tuple[float, float, float]) -> StepResult:
         """Advance the FE model over the period T to depth ``z`` (m) with ``vel`` (v_x, v_y,
@@ -876,12 +864,19 @@ class CoupledBladeTissue:
             pass
         self.fe.restore(after)
 
-    def _result(self, warns, res) -> CouplingStep:
+    def _result(self, warns, res, readings=None) -> CouplingStep:
+        """The period's CouplingStep; ``readings``: the F/T reading and servo forces of
+        :func:`envs.coupling_kernels.end_period` (None: read them here)."""
         sc = self.scene
-        ftf, ftt = sc.read_ft()
+        if readings is None:
+            ftf, ftt = sc.read_ft()
+            act = sc.actuator_force()
+        else:
+            ftf, ftt, act = (np.array(readings[:3]), np.array(readings[3:6]),
+                             np.array(readings[6:]))
         return CouplingStep(time=self.time, depth=sc.depth, x=sc.x, velocity=sc.velocity,
                             force=self._F.copy(), moment=self._M.copy(), ft_force=ftf,
-                            ft_torque=ftt, actuator_force=sc.actuator_force(),
+                            ft_torque=ftt, actuator_force=act,
                             bone_contact=self._bone_n, fe=res,
                             stiffness=(float(self._k[1]), float(self._k[0]), float(self._k_b),
                                        float(self._k_t)),

@@ -32,8 +32,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "linearised_substeps",
-           "lowest_contact_depth"]
+__all__ = ["MJ_FORWARD", "MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "end_period",
+           "ft_reading", "linearised_substeps", "lowest_contact_depth", "write_cut_load"]
 
 #: the state a redone substep restores (what the scheme reads back), and the time alone
 STATE_SIG = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
@@ -52,14 +52,15 @@ def _load_mujoco_c() -> ctypes.CDLL:
                       f"in {pkg}: the compiled coupling loop needs it")
 
 
-def _c_addresses() -> tuple[int, int, int]:
+def _c_addresses(*names: str) -> tuple[int, ...]:
     lib = _load_mujoco_c()
-    return tuple(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
-                 for name in ("mj_step", "mj_getState", "mj_setState"))
+    return tuple(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value for name in names)
 
 
 #: addresses of libmujoco's mj_step, mj_getState, mj_setState
-MUJOCO_C = _c_addresses()
+MUJOCO_C = _c_addresses("mj_step", "mj_getState", "mj_setState")
+#: address of libmujoco's mj_forward
+MJ_FORWARD = _c_addresses("mj_forward")[0]
 
 
 def _as_i64(context, builder, typ, value):
@@ -236,6 +237,48 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
             return i + 1, redos, 2
         t_prev = tbuf[0]
     return n, redos, 0
+
+
+@njit(cache=True)
+def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
+    """Write the cutting load on the blade - force (fx, fy, fz) N and moment (mx, my, mz) N m
+    about the edge, project frame (x, y, depth) - to ``xfrc`` (6,), the blade's row of
+    xfrc_applied: world frame (R = diag(1, -1, -1)), moment about the centre of mass, ``arm``
+    (3,) the world vector from the centre of mass to the edge."""
+    wx = fx
+    wy = -fy
+    wz = -fz
+    xfrc[0] = wx
+    xfrc[1] = wy
+    xfrc[2] = wz
+    xfrc[3] = mx + arm[1] * wz - arm[2] * wy
+    xfrc[4] = -my + arm[2] * wx - arm[0] * wz
+    xfrc[5] = -mz + arm[0] * wy - arm[1] * wx
+
+
+@njit(cache=True)
+def ft_reading(sensordata, s_force, s_torque):
+    """The F/T sensor reading in project axes: (F_x, F_y, F_z, T_x, T_y, T_z), N and N m, that
+    the tool exerts ON the mount flange (MuJoCo's force/torque sensors report the parent-on-child
+    interaction in the site frame, world axes here: its negative, rotated by R = diag(1, -1, -1)
+    into the project frame). ``s_force`` / ``s_torque``: the sensors' addresses in sensordata."""
+    return (-sensordata[s_force], sensordata[s_force + 1], sensordata[s_force + 2],
+            -sensordata[s_torque], sensordata[s_torque + 1], sensordata[s_torque + 2])
+
+
+@njit(cache=True)
+def end_period(mj_forward, m_addr, d_addr, xfrc, arm, fx, fy, fz, mx, my, mz, damping, dz, dx,
+               sensordata, s_force, s_torque, actuator_force, az, ax):
+    """The end of a control period in one call: the FE's new cutting load to ``xfrc``
+    (:func:`write_cut_load`), the implicit tangent damping of the slide DOFs dz, dx off, and
+    mj_forward (at address ``mj_forward``) for the sensors of the new state. Returns the F/T
+    reading (:func:`ft_reading`, 6 floats) and the servo forces on the blade in project sign
+    (F_z along depth, F_x), N."""
+    write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz)
+    damping[dz] = 0.0
+    damping[dx] = 0.0
+    _call_model_data(mj_forward, m_addr, d_addr)
+    return ft_reading(sensordata, s_force, s_torque) + (-actuator_force[az], actuator_force[ax])
 
 
 @njit(cache=True)
