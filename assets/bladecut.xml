@@ -29,8 +29,12 @@ steel density of the blade, servo gains and force limits, the substep, the blade
 
   <!-- 1 ms substep; implicitfast integrates joint damping and actuator velocity gains implicitly,
        which the coupling uses to integrate the tissue/bone tangent stiffness implicitly
-       (docs/coupling.md). -->
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+       (docs/coupling.md). Collision detection is off: the FE model does all blade-tissue-bone
+       contact and no geom collides (contype = conaffinity = 0 below), so MuJoCo's collision
+       pass would only find nothing. -->
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
 
   <custom>
     <!-- visual height of the blade above its edge, m; holder box half-sizes (x, y, z), m -->

@@ -65,6 +65,8 @@ from envs.tissue.mesh import BONE, boundary_edges
 __all__ = ["R_WORLD", "DEFAULT_XML", "BladeScene", "CoupledBladeTissue", "CouplingStep",
            "Health", "project_to_world", "world_to_project"]
 
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
 #: Rotation taking project vectors (x, y, z=depth) to MuJoCo world vectors (z up).
 R_WORLD: NDArray[np.float64] = np.diag([1.0, -1.0, -1.0])
 R_WORLD.setflags(write=False)
@@ -661,11 +663,19 @@ class CoupledBladeTissue:
             zc = math.inf
         Mw = R_WORLD @ self._M
         rec = self._record
-        n_done, redos, status = linearised_substeps(
-            *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
-            d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
-            Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state, STATE_SIG,
-            TIME_SIG, rec)
+        # the sensors are read after the period, from the mj_forward of end_period: the
+        # substeps skip them (they do not feed back into the dynamics; ~0.3 us per substep)
+        opt = m.opt
+        flags = opt.disableflags
+        opt.disableflags = flags | _NO_SENSORS
+        try:
+            n_done, redos, status = linearised_substeps(
+                *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
+                d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
+                Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state,
+                STATE_SIG, TIME_SIG, rec)
+        finally:
+            opt.disableflags = flags
         self.contact_redos += redos
         if self.record_substeps:
             self.substeps += [(*r[:7], bool(r[7])) for r in rec[:n_done].tolist()]

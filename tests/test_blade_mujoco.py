@@ -193,6 +193,20 @@ def test_coupled_pressing_sensor_matches_fe_force():
     assert np.all(np.abs(v - 0.002) <= np.abs(last[-1].force[2]) / kv * 1.05 + 1e-6)
 
 
+def test_mujoco_computes_only_what_the_coupling_reads():
+    """The FE model does all contact: the template disables MuJoCo's collision pass. The substeps
+    skip the sensors (read once per period, after end_period's mj_forward: the test above checks
+    that reading against the period's FE load to 1e-9 N) and restore the model's flags."""
+    c = CoupledBladeTissue(TissueConfig())
+    m = c.scene.model
+    flags = m.opt.disableflags
+    assert flags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert not flags & mujoco.mjtDisableBit.mjDSBL_SENSOR
+    for _ in range(3):
+        c.step(0.01, 0.005)
+    assert m.opt.disableflags == flags and c.scene.data.ncon == 0
+
+
 @pytest.mark.parametrize("foundation", ["bone", "rigid"])
 def test_blade_on_bone_is_stable_at_10ms(foundation):
     """Stiffest contact: 20 GPa bone (FE contact stiffness ~1e8 N/m; rigid base 3.9e6 N/m),
