@@ -854,8 +854,12 @@ class TissueModel:
         fr = self.fracture
         released, iters = 0, res.iterations
         G = np.zeros(4)
-        while self._pinned.any():
-            j = int(np.argmax(self._pinned))
+        cut_through = not self._pinned.size
+        while not cut_through:
+            j = int(self._pinned.argmax())  # the front: the first pinned node, if any
+            if not self._pinned[j]:
+                cut_through = True
+                break
             G[:] = 0.0
             G[3] = self._sym * self._pz[1] * ((1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else 1.0)
             touched = j == 0 or self._ip.f_c[2 * self._plane[j] + 1] > 0.0
@@ -879,7 +883,7 @@ class TissueModel:
                 self._split_depth = self._row_z[j + 1]
             released += 1
             iters += res.iterations
-        if not self._pinned.any():
+        if cut_through:
             G[:] = 0.0
         if not released:  # (res is this step's own, not yet handed out: fill it in place)
             res.energy_release_rate[:] = G
