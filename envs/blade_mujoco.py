@@ -661,7 +661,6 @@ class CoupledBladeTissue:
         if not self.implicit:
             kx = kz = kb = 0.0
             zc = math.inf
-        Mw = R_WORLD @ self._M
         rec = self._record
         # the sensors are read after the period, from the mj_forward of end_period: the
         # substeps skip them (they do not feed back into the dynamics; ~0.3 us per substep)
@@ -672,7 +671,7 @@ class CoupledBladeTissue:
             n_done, redos, status = linearised_substeps(
                 *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
                 d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
-                Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, Mw, sc._arm, self._state,
+                Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, self._M, sc._arm, self._state,
                 STATE_SIG, TIME_SIG, rec)
         finally:
             opt.disableflags = flags

@@ -420,9 +420,11 @@ class BladeCutEnv(gym.Env, EzPickle):
     # ------------------------------------------------------------------ observation, info
     def _measure(self, cs: CouplingStep) -> NDArray[np.float64]:
         """Tared, noisy F/T force as (F_z, F_y, F_x), N."""
-        f = cs.ft_force - self._tare
-        noise = self._params["force_noise"] * self.np_random.standard_normal(3)
-        return np.array([f[2], f[1], f[0]]) + noise
+        fx, fy, fz = cs.ft_force.tolist()  # (scalar code: ~3x cheaper on 3-vectors)
+        tx, ty, tz = self._tare.tolist()
+        s = self._params["force_noise"]
+        n0, n1, n2 = self.np_random.standard_normal(3).tolist()
+        return np.array([(fz - tz) + s * n0, (fy - ty) + s * n1, (fx - tx) + s * n2])
 
     @property
     def _uncut(self) -> float:

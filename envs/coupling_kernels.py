@@ -106,9 +106,26 @@ RECORD_COLUMNS = 8
 
 
 @njit(cache=True)
+def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
+    """Write the cutting load on the blade - force (fx, fy, fz) N and moment (mx, my, mz) N m
+    about the edge, project frame (x, y, depth) - to ``xfrc`` (6,), the blade's row of
+    xfrc_applied: world frame (R = diag(1, -1, -1)), moment about the centre of mass, ``arm``
+    (3,) the world vector from the centre of mass to the edge."""
+    wx = fx
+    wy = -fy
+    wz = -fz
+    xfrc[0] = wx
+    xfrc[1] = wy
+    xfrc[2] = wz
+    xfrc[3] = mx + arm[1] * wz - arm[2] * wy
+    xfrc[4] = -my + arm[2] * wx - arm[0] * wz
+    xfrc[5] = -mz + arm[0] * wy - arm[1] * wx
+
+
+@njit(cache=True)
 def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, h, qpos, qvel,
                         xfrc, damping, warnings, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx, kz, xn, zn,
-                        zc, kb, fric, kt, cap, xa, Mw, arm, state, state_sig, time_sig,
+                        zc, kb, fric, kt, cap, xa, M, arm, state, state_sig, time_sig,
                         record):
     """Take ``n`` MuJoCo substeps of ``h`` (s) with the linearised cutting reaction.
 
@@ -118,9 +135,9 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
       pull the blade in); F_y = Fy0 held;
     * bone normal (if on): -kb (z - zc); bone friction (``fric``): an elastoplastic spring
       -kt (x - xa) capped at ``cap`` (stick / slip, the anchor xa following a slip);
-    * the force and the moment ``Mw`` (3,) (world, about the edge) + arm x F about the
-      centre of mass (``arm`` (3,) world, centre of mass to edge) go to ``xfrc`` (the blade's
-      row of xfrc_applied), the stiffnesses in use to the slide joints' ``damping`` as h k
+    * the force and the moment ``M`` (3,) (project frame, about the edge) go to ``xfrc`` (the
+      blade's row of xfrc_applied, :func:`write_cut_load`; ``arm`` (3,) world, centre of mass
+      to edge), the stiffnesses in use to the slide joints' ``damping`` as h k
       (implicitfast: backward Euler on the linearised reaction);
     * the spring on/off and stick/slip states are guessed from the predicted end of the
       substep (near the bone, or with friction, the start state is saved with
@@ -184,15 +201,7 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
                     kxx += kt
                 else:
                     fx -= slip_dir * cap
-            wx = fx
-            wy = -Fy0
-            wz = -fz
-            xfrc[0] = wx
-            xfrc[1] = wy
-            xfrc[2] = wz
-            xfrc[3] = Mw[0] + arm[1] * wz - arm[2] * wy
-            xfrc[4] = Mw[1] + arm[2] * wx - arm[0] * wz
-            xfrc[5] = Mw[2] + arm[0] * wy - arm[1] * wx
+            write_cut_load(xfrc, arm, fx, Fy0, fz, M[0], M[1], M[2])
             if h * kzz != damp_z:
                 damp_z = h * kzz
                 damping[dz] = damp_z
@@ -237,23 +246,6 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
             return i + 1, redos, 2
         t_prev = tbuf[0]
     return n, redos, 0
-
-
-@njit(cache=True)
-def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
-    """Write the cutting load on the blade - force (fx, fy, fz) N and moment (mx, my, mz) N m
-    about the edge, project frame (x, y, depth) - to ``xfrc`` (6,), the blade's row of
-    xfrc_applied: world frame (R = diag(1, -1, -1)), moment about the centre of mass, ``arm``
-    (3,) the world vector from the centre of mass to the edge."""
-    wx = fx
-    wy = -fy
-    wz = -fz
-    xfrc[0] = wx
-    xfrc[1] = wy
-    xfrc[2] = wz
-    xfrc[3] = mx + arm[1] * wz - arm[2] * wy
-    xfrc[4] = -my + arm[2] * wx - arm[0] * wz
-    xfrc[5] = -mz + arm[0] * wy - arm[1] * wx
 
 
 @njit(cache=True)

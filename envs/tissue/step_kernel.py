@@ -61,9 +61,9 @@ def _history(KG_indptr, KG_indices, KG_data, u_new, u_old, q, Kq, KGu, a, Gg, ga
 def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
                dtbsv, a, sumGg, uP_ip, uP_ap, dofs_ip, dofs_ap, c_ip, cu_ip, c_ap, cu_ap,
                ap_zero, pin_nodes, pin_slots, pin_Sinv, has_blade, skip_free, cand, every,
-               slot, X,
-               u_ip_old, u_ap_old, W_ip, W_ap, cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old, fc_ap_old, ft_prev, kn, kt, bone_node, trib, V,
-               NR, r, mu, tol, max_iter, has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f,
+               slot, X, u_ip_old, u_ap_old, W_ip, W_ap, cols_ip, cols_ap, free_ip, free_ap,
+               anchor, blade_old, blade_new, fc_ip_old, fc_ap_old, ft_prev, kn, kt, bone_node,
+               trib, V, NR, r, mu, tol, max_iter, has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f,
                Wf_prev, pen_prev, h_cut, jump_guard, n_modes, KGi_indptr, KGi_indices,
                KGi_data, q_ip, Kq_ip, KGu_ip, KGa_indptr, KGa_indices, KGa_data, q_ap, Kq_ap,
                KGu_ap, Gg, gam, cw, Gi, ap_quiet, any_prescribed):
@@ -77,7 +77,8 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
     u_ip0 / u_ap0 / pin_forces0 / sel0 / attempt as returned, the missing columns added).
 
     Contact inputs as :func:`envs.tissue.kernels.contact_phase` (``has_blade`` False: no
-    contact; ``skip_free`` False: the contact phase even for a contact-free step, see below); jump_guard: reject a contact solution whose nodes jumped further than the blade's
+    contact; ``skip_free`` False: the contact phase even for a step that can skip it, see
+    below); jump_guard: reject a contact solution whose nodes jumped further than the blade's
     travel + 3 h_cut (a cut's branch jump). History: the K_G CSR arrays, q, Kq, KGu per block
     (updated in place, only with status 0), the step factors a, Gg, gam, cw and Gi (M,); the
     antiplane block is left alone while ``ap_quiet`` (and nothing is prescribed) and its
@@ -86,11 +87,12 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
     Returns (status, attempt, sel, S, u_ip, u_ap, pin forces (k, 3) of the prediction, account
     (the tuple of contact_account, its f_tissue, f_bone and moment as 3-tuples of floats),
     iterations, jinv of S, W_S, W_nodes, Wf_f, Wf, the last iterate [u | f | gap] (m, 7) and
-    its residual, the pin forces (k, 3) with the contact's, the jump and its
-    limit (m), du_ip, du_ap, viscous dissipation J/m, stored spring energy J/m of ip and ap,
-    whether ip / ap were updated, whether the contact phase was skipped). status: 0 done (u_ip / u_ap the step's solution); 1 columns
-    missing for S (u_ip / u_ap the pinned prediction: compute them and resume); 2 contact not
-    converged; 3 set did not settle; 4 branch jump (the state is untouched unless 0)."""
+    its residual, the pin forces (k, 3) with the contact's, the jump and its limit (m), du_ip,
+    du_ap, viscous dissipation J/m, stored spring energy J/m of ip and ap, whether ip / ap
+    were updated, whether the contact phase was skipped). status: 0 done (u_ip / u_ap the
+    step's solution); 1 columns missing for S (u_ip / u_ap the pinned prediction: compute
+    them and resume); 2 contact not converged; 3 set did not settle; 4 branch jump (the state
+    is untouched unless 0)."""
     n_ip = u_ip_old.shape[0]
     n_ap = u_ap_old.shape[0]
     k_pin = pin_slots.shape[0]
