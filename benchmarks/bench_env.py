@@ -10,9 +10,12 @@ Rows (single process, one core: OMP/OPENBLAS threads = 1, set below; every env m
   withdraw): the cost of steps that actually cut;
 * HalfCheetah-v5 with random actions.
 
-Steps per second count the time inside ``step()`` only; resets are timed apart: "cold" builds a
-new coupled model (a new tissue configuration: the usual case with randomization), "warm" takes
-it from the model cache (parameters fixed by ``reset(options=...)``). The step time is split into
+Steps per second count the time inside ``step()`` only: the action is drawn before the timer
+starts (Gymnasium's ``Box.sample()`` alone takes ~40 us here, about half a HalfCheetah step); the
+"with actions" column adds the draw back (Gymnasium's ``utils.performance.benchmark_step`` counts
+it, and the resets too). Resets are timed apart: "cold" builds a new coupled model (a new tissue
+configuration: the usual case with randomization), "warm" takes it from the model cache
+(parameters fixed by ``reset(options=...)``). The step time is split into
 the FE model (``TissueModel.step``, probes included), the rest of the coupling (MuJoCo substeps,
 tangent updates, sensors) and the environment itself (observation, reward, info, wrappers).
 
@@ -85,11 +88,14 @@ def measure(env, act, seconds: float, timers: _Timers | None, seed: int = 0) -> 
             obs, _ = env.reset()
     if timers:
         timers.zero()
-    steps, t_step, t_reset, episodes, ts = 0, 0.0, 0.0, 0, []
+    steps, t_step, t_act, t_reset, episodes, ts = 0, 0.0, 0.0, 0.0, 0, []
     while t_step < seconds:
         t = time.perf_counter()
-        obs, _r, term, trunc, _ = env.step(act(obs))
-        dt = time.perf_counter() - t
+        a = act(obs)
+        t0 = time.perf_counter()
+        t_act += t0 - t
+        obs, _r, term, trunc, _ = env.step(a)
+        dt = time.perf_counter() - t0
         t_step += dt
         ts.append(dt)
         steps += 1
@@ -99,7 +105,8 @@ def measure(env, act, seconds: float, timers: _Timers | None, seed: int = 0) -> 
             t_reset += time.perf_counter() - t
             episodes += 1
     ts = np.array(ts) * 1e3
-    row = {"steps_per_s": steps / t_step, "steps": steps, "median_ms": float(np.median(ts)),
+    row = {"steps_per_s": steps / t_step, "with_actions": steps / (t_step + t_act),
+           "steps": steps, "median_ms": float(np.median(ts)),
            "p95_ms": float(np.percentile(ts, 95)), "max_ms": float(ts.max()),
            "episodes": episodes, "reset_ms": 1e3 * t_reset / max(episodes, 1)}
     if timers:
@@ -165,9 +172,9 @@ def run(seconds: float) -> list[dict]:
 
 def table(rows: list[dict]) -> str:
     ref = rows[-1]["steps_per_s"]
-    out = ["| env | policy | steps/s | / HalfCheetah | floor | median / p95 / max ms | "
-           "FE / coupling / env | reset cold / warm ms |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["| env | policy | steps/s | / HalfCheetah | floor | with actions, steps/s | "
+           "median / p95 / max ms | FE / coupling / env | reset cold / warm ms |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         fid = r["env"].split()[-1]
         floor = FLOORS.get(fid)
@@ -178,7 +185,8 @@ def table(rows: list[dict]) -> str:
         rs = (f"{r['reset_cold_ms']:.0f} / {r['reset_warm_ms']:.1f}"
               if "reset_cold_ms" in r else f"{r['reset_ms']:.2f}")
         out.append(f"| {r['env']} | {r['policy']} | {r['steps_per_s']:.0f} | "
-                   f"{r['steps_per_s'] / ref:.3f} | {fl} | {r['median_ms']:.2f} / "
+                   f"{r['steps_per_s'] / ref:.3f} | {fl} | {r['with_actions']:.0f} | "
+                   f"{r['median_ms']:.2f} / "
                    f"{r['p95_ms']:.1f} / {r['max_ms']:.0f} | {split} | {rs} |")
     return "\n".join(out)
 
