@@ -692,24 +692,27 @@ class CoupledBladeTissue:
             self.health.fail(f"step {self._step_i}: non-finite MuJoCo state")
             sc.set_implicit_stiffness(0.0, 0.0)
             return self._result(tuple(warns), None)
-        vmax = max(abs(float(d.qvel[dz_])), abs(float(d.qvel[dx_])))  # (= max |sc.velocity|)
+        qv = d.qvel.tolist()
+        vmax = max(abs(qv[dz_]), abs(qv[dx_]))  # (= max |sc.velocity|)
         if vmax > self.velocity_bound:
             self.health.fail(f"step {self._step_i}: blade speed {vmax:.3g} m/s exceeds "
                              f"velocity_bound {self.velocity_bound:.3g} m/s")
         # ---- 2. one FE step to the pose MuJoCo reached, period-mean velocity
         T = self._T
-        q = np.array([sc.x, sc.depth])
-        dq = q - self._q_n
+        qp = d.qpos.tolist()
+        x1, z1 = qp[qx], -qp[qz]  # (= sc.x, sc.depth)
+        q = np.array([x1, z1])
+        dq = (x1 - xn, z1 - zn)
         vel = (dq[0] / T if self.config.slicing else 0.0, 0.0, dq[1] / T)
         snap = self.fe.snapshot() if (self.implicit and self._needs_probe()) else None
         try:
-            res = self._fe_step(T, float(q[1]), vel)
+            res = self._fe_step(T, z1, vel)
         except ContactConvergenceError as err:
             self.health.fail(f"step {self._step_i}: FE contact did not converge ({err})")
             sc.set_implicit_stiffness(0.0, 0.0)
             return self._result(tuple(warns), None)
         fm = res.force.tolist() + res.moment.tolist()  # (scalar checks: ~5x cheaper here)
-        if not all(math.isfinite(v) for v in fm):
+        if not all(map(math.isfinite, fm)):
             self.health.fail(f"step {self._step_i}: non-finite FE force")
             return self._result(tuple(warns), res)
         f_abs = math.hypot(*fm[:3])
@@ -823,11 +826,12 @@ class CoupledBladeTissue:
         return need_z or need_x
 
     def _update_tangent(self, res: StepResult, dq, snap, q, vel) -> None:
-        """Secant update of the tissue tangent, FD probe of the bone stiffness."""
+        """Secant update of the tissue tangent, FD probe of the bone stiffness; dq (dx, dz) the
+        period's travel, m."""
         # (scalar code on the 3-vectors: ~5x cheaper than NumPy here)
         (fx, _, fz), (bx, _, bz) = res.force.tolist(), res.bone_force.tolist()
         (fx0, _, fz0), (bx0, _, bz0) = self._F.tolist(), self._F_bone.tolist()
-        dqx, dqz = dq.tolist()
+        dqx, dqz = dq
         # secant over the period; only when the blade moved >= dq_min (else relaxation at a
         # fixed pose would be read as stiffness). Depth: the tissue part (the bone has its
         # spring), capped by the tissue's penalty stiffness. Slicing: the whole F_x (friction
