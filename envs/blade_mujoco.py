@@ -65,6 +65,7 @@ from envs.tissue.mesh import BONE, boundary_edges
 __all__ = ["R_WORLD", "DEFAULT_XML", "BladeScene", "CoupledBladeTissue", "CouplingStep",
            "Health", "project_to_world", "world_to_project"]
 
+#: MuJoCo's disable flag of the sensor stage (set around the coupling's substeps)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 #: Rotation taking project vectors (x, y, z=depth) to MuJoCo world vectors (z up).
