@@ -1004,12 +1004,12 @@ class TissueModel:
             V, NR, r, cand, every = self._verts, self._nr, self._r, self._cand, self._all_cand
         if fac.pins_seen != self._pin_version:  # the cached W f products assumed other pins
             fac.W_nodes, fac.Wf_f, fac.pins_seen = self._no_nodes, np.zeros(0), self._pin_version
-        band = fac.band if not self._any_prescribed else None
-        if band is None:
+        predicted = fac.band is None or self._any_prescribed  # (the general path: in Python)
+        if predicted:
             u_ip0, u_ap0 = self._predict(fac)
             band = self._no_band
         else:
-            u_ip0, u_ap0 = ip.u, ap.u
+            u_ip0, u_ap0, band = ip.u, ap.u, fac.band
         tol = cfg.contact_tol * cfg.h_cut
         max_iter = int(cfg.contact_max_iter)
         KGi, KGa = self.KG_ip, self.KG_ap
@@ -1018,7 +1018,7 @@ class TissueModel:
             (status, attempt, sel, S, u_ip, u_ap, pin_forces, account, iters, jinv, fac.W_S,
              fac.W_nodes, fac.Wf_f, fac.Wf, iterate, rn, lam, jump, limit, du_ip, du_ap, visc,
              s_ip, s_ap, ip_done, ap_done, skipped) = solve_step(
-                resume, fac.band is None or self._any_prescribed, u_ip0, u_ap0, pin_forces, sel,
+                resume, predicted, u_ip0, u_ap0, pin_forces, sel,
                 attempt, DTBSV, fac.a, fac.sumGg, ip.uP, ap.uP, fac.dofs_ip, fac.dofs_ap, *band,
                 self._ap_quiet, pin_nodes, pin_slots, pin_Sinv, cfg.blade is not None,
                 self._skip_contact_free, cand, every, fac.slot, self.mesh.nodes, ip.u, ap.u,
