@@ -45,4 +45,4 @@ bench: setup
 	$(PY) benchmarks/bench_env.py
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache envs/__pycache__/numba-*

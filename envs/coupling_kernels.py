@@ -29,8 +29,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic
+
+from envs.numba_cache import kernel
 
 __all__ = ["MJ_FORWARD", "MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "end_period",
            "ft_reading", "linearised_substeps", "lowest_contact_depth", "write_cut_load"]
@@ -105,7 +107,7 @@ def _call_state(typingctx, fn, m, d, buf, spec):
 RECORD_COLUMNS = 8
 
 
-@njit(cache=True)
+@kernel
 def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
     """Write the cutting load on the blade - force (fx, fy, fz) N and moment (mx, my, mz) N m
     about the edge, project frame (x, y, depth) - to ``xfrc`` (6,), the blade's row of
@@ -122,7 +124,7 @@ def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
     xfrc[5] = -mz + arm[0] * wy - arm[1] * wx
 
 
-@njit(cache=True)
+@kernel
 def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, h, qpos, qvel,
                         xfrc, damping, warnings, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx, kz, xn, zn,
                         zc, kb, fric, kt, cap, xa, M, arm, state, state_sig, time_sig,
@@ -248,7 +250,7 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
     return n, redos, 0
 
 
-@njit(cache=True)
+@kernel
 def ft_reading(sensordata, s_force, s_torque):
     """The F/T sensor reading in project axes: (F_x, F_y, F_z, T_x, T_y, T_z), N and N m, that
     the tool exerts ON the mount flange (MuJoCo's force/torque sensors report the parent-on-child
@@ -258,7 +260,7 @@ def ft_reading(sensordata, s_force, s_torque):
             -sensordata[s_torque], sensordata[s_torque + 1], sensordata[s_torque + 2])
 
 
-@njit(cache=True)
+@kernel
 def end_period(mj_forward, m_addr, d_addr, xfrc, arm, fx, fy, fz, mx, my, mz, damping, dz, dx,
                sensordata, s_force, s_torque, actuator_force, az, ax):
     """The end of a control period in one call: the FE's new cutting load to ``xfrc``
@@ -273,7 +275,7 @@ def end_period(mj_forward, m_addr, d_addr, xfrc, arm, fx, fy, fz, mx, my, mz, da
     return ft_reading(sensordata, s_force, s_torque) + (-actuator_force[az], actuator_force[ax])
 
 
-@njit(cache=True)
+@kernel
 def lowest_contact_depth(P, y0, ys, zlow):
     """Blade pose depth (m) at which the blade's lower surface, moving straight down, first
     meets one of the points P (k, 2) (deformed (y, z) of the exposed bone nodes, FE frame,

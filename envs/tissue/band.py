@@ -12,9 +12,11 @@ below), so compiled code holds no absolute address and can be cached on disk.
 from __future__ import annotations
 
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.core import cgutils
 from numba.extending import get_cython_function_address, intrinsic
+
+from envs.numba_cache import kernel
 
 __all__ = ["DTBSV", "band_cholesky_solve"]
 
@@ -64,7 +66,7 @@ def _dtbsv(typingctx, fn, upper, transpose, a, x):
     return types.void(fn, upper, transpose, a, x), codegen
 
 
-@njit(cache=True)
+@kernel
 def band_cholesky_solve(dtbsv, c, cu, b):
     """x (n,) with L L^T x = b (n,), L the lower Cholesky factor in band storage ``c``
     (bw + 1, n) (Fortran order, as LAPACK dpbtrf returns it); ``cu`` the same factor's transpose

@@ -21,7 +21,8 @@ semantics: :func:`envs.tissue.blade.signed_distance` and :func:`envs.tissue.cont
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from envs.numba_cache import kernel
 
 __all__ = ["edge_normals", "gaps", "contact_newton", "contact_solve", "candidate_gaps", "history_rhs",
            "history_update", "history_step", "csr_matvec", "gather_compliance", "contact_post",
@@ -37,7 +38,7 @@ def edge_normals(verts: np.ndarray) -> np.ndarray:
     return np.column_stack([e[:, 1], -e[:, 0]]) / le[:, None]
 
 
-@njit(cache=True)
+@kernel
 def _sd(py, pz, V, NR, r):
     """Signed distance, outward normal (ny, nz) and curvature of one point (local frame).
 
@@ -66,7 +67,7 @@ def _sd(py, pz, V, NR, r):
     return g, ny, nz, kap
 
 
-@njit(cache=True)
+@kernel
 def _sd_polygon(py, pz, V, NR, r):
     """Signed distance, outward normal and curvature of one point to the rounded polygon V."""
     M = V.shape[0]
@@ -116,7 +117,7 @@ def _sd_polygon(py, pz, V, NR, r):
     return dmin - r, cy / dmin, cz / dmin, kap
 
 
-@njit(cache=True)
+@kernel
 def gaps(P, by, bz, V, NR, r):
     """(n,) signed distances of global points P (n, 2) to the blade at (by, bz)."""
     n = P.shape[0]
@@ -126,7 +127,7 @@ def gaps(P, by, bz, V, NR, r):
     return out
 
 
-@njit(cache=True)
+@kernel
 def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip):
     """Penalty/Coulomb nodal forces f (m, 3) and their Jacobian jac (m, 3, 3) = d f / d u, in
     place (semantics of :func:`envs.tissue.contact.nodal_forces`); scalar code, no allocation."""
@@ -219,7 +220,7 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
             jac[i, 2, 2] -= kt_
 
 
-@njit(cache=True)
+@kernel
 def _residual(u, u_free, W, f, R):
     """R = u - u_free - W f in place; returns (max |R|, |R|^2, W f)."""
     m = u.shape[0]
@@ -237,7 +238,7 @@ def _residual(u, u_free, W, f, R):
     return rn, r2, Wf
 
 
-@njit(cache=True)
+@kernel
 def _w_jac(W, jac, A):
     """(3m, 3k) the columns of W df/du of the nodes A (k,): W[:, 3A..3A+2] jac_A."""
     n3 = W.shape[0]
@@ -254,7 +255,7 @@ def _w_jac(W, jac, A):
     return out
 
 
-@njit(cache=True)
+@kernel
 def _newton_direction(W, jac, gap, R, want_inverse):
     """The Newton step du (m, 3) of the condensed contact residual R = u - u_free - W f(u):
     (I - W jac) du = -R, and, with ``want_inverse``, the inverse of I - W jac (3m, 3m).
@@ -314,7 +315,7 @@ def _newton_direction(W, jac, gap, R, want_inverse):
     return du, Jinv
 
 
-@njit(cache=True)
+@kernel
 def _iterate_arrays(m):
     """Zeroed arrays of a contact iterate of m nodes: f (m, 3), jac (m, 3, 3), gap (m,),
     nrm (m, 2), sT (m, 3), pn (m,), slip (m,) bool, R (m, 3) (see :func:`_forces`)."""
@@ -322,7 +323,7 @@ def _iterate_arrays(m):
             np.zeros((m, 3)), np.zeros(m), np.zeros(m, dtype=np.bool_), np.zeros((m, 3)))
 
 
-@njit(cache=True)
+@kernel
 def _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, u_s, f_s, jac_s, gap_s, nrm_s, sT_s,
                   pn_s, slip_s, R_s):
     """Copy a contact iterate (u_s, ..., R_s: the arrays of :func:`_forces` and the residual)
@@ -338,7 +339,7 @@ def _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, u_s, f_s, jac_s, gap_s, 
     R[:, :] = R_s
 
 
-@njit(cache=True)
+@kernel
 def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0,
                    have_jinv):
     """Newton iteration of the condensed contact problem (see envs.tissue.contact).
@@ -435,7 +436,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
     return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf
 
 
-@njit(cache=True)
+@kernel
 def candidate_gaps(X, u_ip, nodes, by, bz, V, NR, r):
     """(k,) signed distances of the deformed candidate nodes (indices ``nodes`` into X (N, 2) and
     the in-plane displacement vector u_ip) to the blade at (by, bz)."""
@@ -447,7 +448,7 @@ def candidate_gaps(X, u_ip, nodes, by, bz, V, NR, r):
     return out
 
 
-@njit(cache=True)
+@kernel
 def history_update(du, y, q, Kq, a, Gg, gam, cw, Gi):
     """Taylor-Pister-Goudreau update of the nodal internal variables, in place, and its energy.
 
@@ -482,7 +483,7 @@ def history_update(du, y, q, Kq, a, Gg, gam, cw, Gi):
     return visc, stored
 
 
-@njit(cache=True)
+@kernel
 def csr_matvec(indptr, indices, data, x):
     """y = A x for A in CSR arrays, with the summation order of SciPy's csr_matvec (bit-identical
     results). The indices are read as unsigned: numba then skips its negative-index wraparound
@@ -497,7 +498,7 @@ def csr_matvec(indptr, indices, data, x):
     return y
 
 
-@njit(cache=True)
+@kernel
 def history_step(indptr, indices, data, u_new, u_old, q, Kq, KGu, a, Gg, gam, cw, Gi):
     """The history phase of a step for one block: du = u_new - u_old, y = K_G du (K_G in CSR
     arrays), K_G u += y and :func:`history_update` (q, Kq, KGu updated in place), in one call.
@@ -513,7 +514,7 @@ def history_step(indptr, indices, data, u_new, u_old, q, Kq, KGu, a, Gg, gam, cw
     return du, visc, stored
 
 
-@njit(cache=True)
+@kernel
 def gather_compliance(W_ip, W_ap, slots, has_ap):
     """(3m, 3m) node-major (y, z, x) compliance of the nodes in cached ``slots``."""
     m = slots.shape[0]
@@ -530,7 +531,7 @@ def gather_compliance(W_ip, W_ap, slots, has_ap):
     return W
 
 
-@njit(cache=True)
+@kernel
 def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
     """Return mapping and interface energies after convergence.
 
@@ -563,7 +564,7 @@ def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
     return new, fw, ftm, pe
 
 
-@njit(cache=True)
+@kernel
 def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter,
                   Jinv0, have_jinv):
     """:func:`contact_newton` with the fallbacks of :func:`envs.tissue.contact.solve_contact`,
@@ -606,7 +607,7 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
             fw, Wf)
 
 
-@njit(cache=True)
+@kernel
 def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap, has_ap):
     """Scatter the active nodal contact forces into f_ip / f_ap (in place) and sum them.
 
@@ -645,7 +646,7 @@ def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap
     return ft, fb, mom, length, n, bone
 
 
-@njit(cache=True)
+@kernel
 def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux_old, ux_new,
                b_old, b_new, V, NR, r, n_nodes, spring_fric):
     """Work of the blade on the body over one step, J/m: trapezoid of each node's contact force
@@ -728,7 +729,7 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
     return w, fric
 
 
-@njit(cache=True)
+@kernel
 def _same_nodes(a, b):
     """Whether the node lists a and b are equal (np.array_equal costs ~15 us from Python)."""
     if a.shape[0] != b.shape[0]:
@@ -739,7 +740,7 @@ def _same_nodes(a, b):
     return True
 
 
-@njit(cache=True)
+@kernel
 def contact_select(X, u_ip, cand, by, bz, V, NR, r, margin):
     """((k,) bool: the candidates ``cand`` (k,) whose deformed position (reference X (N, 2)
     plus the in-plane displacement vector u_ip) lies closer than ``margin`` (m) to the blade
@@ -753,7 +754,7 @@ def contact_select(X, u_ip, cand, by, bz, V, NR, r, margin):
     return g < margin, clear
 
 
-@njit(cache=True)
+@kernel
 def contact_set(cand, sel, slot):
     """The selected candidates S = cand[sel] (m,), their slots in the cached compliance (slot:
     (N,) node -> slot, -1 when its columns are not computed yet) and whether any is missing."""
@@ -775,7 +776,7 @@ def contact_set(cand, sel, slot):
     return S, slots, missing
 
 
-@njit(cache=True)
+@kernel
 def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anchor, blade_old,
                    fc_ip_old, fc_ap_old, has_ap, kn, kt, W_nodes, W_prev, jinv_nodes, Wf_f,
                    Wf_prev):
@@ -847,7 +848,7 @@ def contact_gather(S, slots, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap, anch
     return W, Xs, Uf, anc, u0, warm, kS, tS, _same_nodes(S, jinv_nodes)
 
 
-@njit(cache=True)
+@kernel
 def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, has_ap, cand, sel,
                     X, by, bz, V, NR, r):
     """Apply the contact forces f (m, 3) (y, z, x; N/m) of the nodes in ``slots`` to all DOFs
@@ -908,7 +909,7 @@ def contact_scatter(u_ip, u_ap, f, slots, cols_ip, cols_ap, free_ip, free_ap, ha
     return u_ip_c, u_ap_c, bad, any_bad
 
 
-@njit(cache=True)
+@kernel
 def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_free, u_ap_old,
                     u_ap, b_old, b_new, anchor_old, fc_ip_old, fc_ap_old, ft_prev, pen_prev,
                     bone_node, trib, V, NR, r, has_ap):
@@ -990,7 +991,7 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
             pen_new)
 
 
-@njit(cache=True)
+@kernel
 def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W_ip, W_ap,
                   cols_ip, cols_ap, free_ip, free_ap, anchor, blade_old, blade_new, fc_ip_old,
                   fc_ap_old, ft_prev, kn, kt, bone_node, trib, V, NR, r, mu, tol, max_iter,
@@ -1111,7 +1112,7 @@ def contact_phase(sel, attempt, cand, slot, X, u_ip, u_ap, u_ip_old, u_ap_old, W
             Wf_prev, u, f, gap, rn, lam)
 
 
-@njit(cache=True)
+@kernel
 def history_rhs(aKq, KGu, sumGg, dofs):
     """(k,) right-hand side -r_hist[dofs] of the contact-free prediction, with the history force
     r_hist = sum_i a_i K_G q_i - (sum_i G_i gamma_i) K_G u (N/m); aKq = a @ Kq (n,) (the sum
@@ -1125,7 +1126,7 @@ def history_rhs(aKq, KGu, sumGg, dofs):
     return out
 
 
-@njit(cache=True, fastmath={"contract"})
+@kernel(fastmath={"contract"})
 def band_solve_many(c, B):
     """X (n, k) with L L^T X = B for B (n, k) (row-major, in the factor's elimination order) and
     L in LAPACK lower band storage c (w + 1, n), c[d, j] = L[j + d, j].
@@ -1158,7 +1159,7 @@ def band_solve_many(c, B):
     return X
 
 
-@njit(cache=True)
+@kernel
 def _add_strain(eps, epq, B, dm, u, q, e, ng):
     """eps += mean over the Gauss points of B[e] u[dm[e]]; epq the same with the summed
     history q (n_modes, n) (no modes: untouched)."""
@@ -1176,7 +1177,7 @@ def _add_strain(eps, epq, B, dm, u, q, e, ng):
                     epq[i] += B[e, g, i, j] * qj / ng
 
 
-@njit(cache=True)
+@kernel
 def max_element_tresca(elements, B_ip, B_ap, dm_ip, dm_ap, u_ip, u_ap, q_ip, q_ap, bone, active,
                        K, G, K_bone, G_bone):
     """The largest Tresca stress (sigma_max - sigma_min) / 2 (Pa) of the element-mean Cauchy
@@ -1229,7 +1230,7 @@ def max_element_tresca(elements, B_ip, B_ap, dm_ip, dm_ap, u_ip, u_ap, q_ip, q_a
     return best
 
 
-@njit(cache=True)
+@kernel
 def contact_jump(S, u, gap, anchor, u_ip, u_ap, has_ap):
     """Largest displacement change (m) in a step of the solved nodes S (m,) that were in contact
     before (anchor not NaN) and still are (gap < 0): max |u - u_old| over them, u (m, 3) the new

@@ -18,12 +18,13 @@ Vectors are node-major with components (y, z, x), as in the contact solve.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from envs.numba_cache import kernel
 
 __all__ = ["pin_system_inverse"]
 
 
-@njit(cache=True)
+@kernel
 def pin_system_inverse(W_ip: np.ndarray, slots: np.ndarray) -> np.ndarray:
     """S^-1 (k, k) of the pins holding the nodes in ``slots`` (k,) at u_y = 0: S = B W B^T is
     the y-y block of the cached in-plane compliance W_ip (2s, 2s) at those slots (SPD).

@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from envs.numba_cache import kernel
 from envs.tissue.band import band_cholesky_solve
 from envs.tissue.kernels import (contact_account, contact_jump, contact_phase, contact_scatter,
                                  contact_select, history_rhs, history_step)
@@ -31,7 +31,7 @@ from envs.tissue.kernels import (contact_account, contact_jump, contact_phase, c
 __all__ = ["solve_step"]
 
 
-@njit(cache=True)
+@kernel
 def _predict_block(dtbsv, a, Kq, KGu, sumGg, uP, dofs, c, cu, n_modes):
     """Contact-free prediction of one block: uP with its free DOFs ``dofs`` (the factor's
     elimination order) set to K^-1 (-r_hist) (see TissueModel._predict)."""
@@ -47,7 +47,7 @@ def _predict_block(dtbsv, a, Kq, KGu, sumGg, uP, dofs, c, cu, n_modes):
     return u
 
 
-@njit(cache=True)
+@kernel
 def _history(KG_indptr, KG_indices, KG_data, u_new, u_old, q, Kq, KGu, a, Gg, gam, cw, Gi,
              n_modes):
     """(du, viscous dissipation, stored spring energy) of a block's history update (in place)."""
@@ -57,7 +57,7 @@ def _history(KG_indptr, KG_indices, KG_data, u_new, u_old, q, Kq, KGu, a, Gg, ga
     return u_new - u_old, 0.0, 0.0
 
 
-@njit(cache=True)
+@kernel
 def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
                dtbsv, a, sumGg, uP_ip, uP_ap, dofs_ip, dofs_ap, c_ip, cu_ip, c_ap, cu_ap,
                ap_zero, pin_nodes, pin_slots, pin_Sinv, has_blade, skip_free, cand, every,
