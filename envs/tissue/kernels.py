@@ -339,6 +339,35 @@ def _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, u_s, f_s, jac_s, gap_s, 
     R[:, :] = R_s
 
 
+#: a full Newton step that moves a node into (or out of) contact stops where the linear model
+#: puts that node this fraction of the full step's penetration (or clearance) past the blade's
+#: surface (see :func:`contact_newton`)
+KINK_OVERSHOOT = 1e-6
+#: the chord start is kept while each chord iteration cuts the residual at least tenfold
+CHORD_CONTRACTION = 0.1
+
+
+@kernel
+def _kink_step(gap, nrm, du, m):
+    """The fraction (0, 1] of the Newton step du (m, 3) at which the first node changes from
+    out of contact to in contact or back, by the linearised gap gap + n . du (1: none does),
+    stopped KINK_OVERSHOOT of that node's full-step penetration (or clearance) past the
+    surface so that it has changed state at the point taken."""
+    step = 1.0
+    for i in range(m):
+        dg = nrm[i, 0] * du[i, 0] + nrm[i, 1] * du[i, 1]
+        g1 = gap[i] + dg
+        if gap[i] >= 0.0 and g1 < 0.0:
+            a = (gap[i] - KINK_OVERSHOOT * g1) / -dg
+        elif gap[i] < 0.0 and g1 > 0.0:
+            a = (-gap[i] + KINK_OVERSHOOT * g1) / dg
+        else:
+            continue
+        if a < step:
+            step = a
+    return step
+
+
 @kernel
 def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0,
                    have_jinv):
@@ -346,8 +375,18 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
 
     ``Jinv0`` (3m, 3m) is the inverse iteration matrix of the previous step (used when
     ``have_jinv``): the iteration starts as a chord method with it and switches to full Newton
-    (a fresh inverse) as soon as the residual falls by less than half per iteration, so a
-    steady step costs O(m^2) per iteration instead of O(m^3).
+    (a fresh inverse) as soon as a chord iteration cuts the residual less than tenfold
+    (``CHORD_CONTRACTION``), so a steady step costs O(m^2) per iteration instead of O(m^3).
+
+    A full Newton step is first cut at the first node it moves into or out of contact
+    (:func:`_kink_step`): past that point the force of that node is not the linear model's (a
+    node out of contact has no stiffness in it), so the full step would be rejected and
+    backtracking would halve the node's distance to the surface per iteration. Then Armijo
+    backtracking on |R|^2 with a second-order correction (below). Converged when max |R| and
+    the last correction are <= ``tol`` with an unchanged contact set: the correction test
+    costs one more (quadratically convergent) iteration, which the force needs, since its
+    error is k_n times that of u (a 20 GPa bone's k_n turns a 1e-12 m residual into 3e-4 of
+    the force).
 
     Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, W f of the
     returned iterate).
@@ -374,7 +413,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             # full Newton: a solve costs a third of an inverse; the inverse the next step's
             # chord start needs is formed once, at the converged iterate
             du = _newton_direction(W, jac, gap, R, False)[0]
-        step = 1.0
+        step = 1.0 if chord else _kink_step(gap, nrm, du, m)
+        step0 = step
         rn_t = rn
         r2_t = r2
         for _ls in range(12):
@@ -385,7 +425,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
             rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
             if chord or r2_t <= (1.0 - 1e-4 * step) * r2 or rn_t <= tol or step < 1e-3:
                 break
-            if step == 1.0:
+            if step == step0:
                 # Second-order correction (the Maratos effect of a curved constraint): a node
                 # sliding round the rounded edge leaves the linearised gap by ~s^2 / 2R for a
                 # slide s, which the stiff penalty turns into a large force error, so the full
@@ -415,7 +455,7 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
                                 du[i, a] = u2[i, a] - u[i, a]
                         break
             step *= 0.5
-        if chord and not (r2_t <= 0.25 * r2 or rn_t <= tol):
+        if chord and not (r2_t <= CHORD_CONTRACTION ** 2 * r2 or rn_t <= tol):
             chord = False  # poor contraction: discard this iterate, rebuild the Jacobian
             continue
         _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, ut, ft, jt, gt, nt, st, pt, slt, Rt)
