@@ -256,6 +256,45 @@ def _w_jac(W, jac, A):
 
 
 @kernel
+def _lu_solve_small(J, b):
+    """Solve J x = b (n <= ~60) in place: J is overwritten by its LU factors, b by x. Gaussian
+    elimination with partial pivoting (LAPACK dgesv's algorithm, unblocked): at the contact
+    Newton's sizes (n = 3 x 1-8 nodes in contact) np.linalg.solve spends most of its ~2.5 us on
+    the call and its copies. Raises ValueError on an exactly singular J (I - W df/du is not:
+    its eigenvalues are >= 1 for the penalty's normal and stick parts)."""
+    n = J.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(J[k, k])
+        for i in range(k + 1, n):
+            if abs(J[i, k]) > amax:
+                amax = abs(J[i, k])
+                p = i
+        if amax == 0.0:
+            raise ValueError("contact Newton: singular iteration matrix")
+        if p != k:
+            for j in range(n):
+                t = J[k, j]
+                J[k, j] = J[p, j]
+                J[p, j] = t
+            t = b[k]
+            b[k] = b[p]
+            b[p] = t
+        inv = 1.0 / J[k, k]
+        for i in range(k + 1, n):
+            lik = J[i, k] * inv
+            if lik != 0.0:
+                for j in range(k + 1, n):
+                    J[i, j] -= lik * J[k, j]
+                b[i] -= lik * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= J[i, j] * b[j]
+        b[i] = acc / J[i, i]
+
+
+@kernel
 def _newton_direction(W, jac, gap, R, want_inverse):
     """The Newton step du (m, 3) of the condensed contact residual R = u - u_free - W f(u):
     (I - W jac) du = -R, and, with ``want_inverse``, the inverse of I - W jac (3m, 3m).
@@ -286,13 +325,15 @@ def _newton_direction(W, jac, gap, R, want_inverse):
         M = np.linalg.inv(J)
         duA = M @ rhs
     else:
-        duA = np.linalg.solve(J, rhs)
-    Wg = WjA @ duA  # W jac du
-    inside = gap < 0.0
+        duA = rhs
+        _lu_solve_small(J, duA)
     for i in range(m):
-        if not inside[i]:
-            for a in range(3):
-                du[i, a] += Wg[3 * i + a]
+        if gap[i] >= 0.0:
+            for a in range(3):  # + (W jac du)_i
+                acc = 0.0
+                for c in range(3 * k):
+                    acc += WjA[3 * i + a, c] * duA[c]
+                du[i, a] += acc
     for ia in range(k):
         for a in range(3):
             du[A[ia], a] = duA[3 * ia + a]

@@ -1156,10 +1156,11 @@ class TissueModel:
         self._anchor = new_anchor
         self._ft_prev = ft_new
         self._pen_prev = pen_new
-        if pin_forces is not None:  # pin forces of the uncut plane
-            P, lam = pin_forces
-            self._pin_force[:] = 0.0
-            self._pin_force[P] = lam[:, 0]
+        if pin_forces is not None:  # pin forces of the uncut plane: its pinned nodes are the
+            lam = pin_forces[1]     # deepest |P| (see cut_depth), so slices, not P's indices
+            front = self._pin_force.size - lam.shape[0]
+            self._pin_force[:front] = 0.0
+            self._pin_force[front:] = lam[:, 0]
         if bone_contact and math.isnan(self._bone_time):
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
@@ -1237,7 +1238,9 @@ class TissueModel:
         or before initiation, tissue_thickness once cut through)."""
         if not self._plane.size:
             return 0.0
-        if not self._pinned.any():
+        # the pinned nodes are always the plane's deepest ones (releases go front first, a
+        # precut from the surface down; tests check it), so the last is pinned until cut through
+        if not self._pinned[-1]:
             return float(self.config.tissue_thickness)
         return float(max(self._pz[0], self._split_depth))
 

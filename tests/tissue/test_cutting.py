@@ -147,6 +147,28 @@ def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
     assert np.all(np.isfinite(model.element_stress()))
 
 
+def test_pinned_nodes_stay_the_deepest_of_the_plane_through_a_sliced_cut():
+    # TissueModel relies on it (cut_depth, the pin forces written as slices): releases go
+    # front first and a precut from the surface down, so the pinned nodes are always a suffix
+    # of the plane's (ordered from the surface down); checked after every step of a precut,
+    # sliced cut to the bone with withdrawals and re-entries
+    cfg = cutting_config("fast")
+    model = TissueModel(cfg)
+    model.precut(1.1e-3)
+    n = model._pinned.size
+    released = []
+    depths = np.r_[np.linspace(-1e-4, 3e-3, 40), np.linspace(3e-3, 1e-3, 10),
+                   np.linspace(1e-3, cfg.tissue_thickness + 0.1e-3, 60)]
+    for z in depths:
+        model.step(0.01, (cfg.y_cut, float(z)), (0.02, 0.0, 0.01))
+        pinned = model._pinned
+        front = int(pinned.argmax()) if pinned.any() else n
+        assert np.array_equal(pinned, np.arange(n) >= front)
+        released.append(n - int(pinned.sum()))
+    assert released[0] >= 2 and released[-1] == n  # the precut, then cut through to the bone
+    assert model.cut_depth == pytest.approx(cfg.tissue_thickness)
+
+
 def _step_both(ref, model, cfg, z):
     """One 10 ms step of both models to edge depth z (m) while slicing at 4 mm/s; asserts the
     two results equal bit for bit (a fast path against the path it replaces)."""
