@@ -439,9 +439,10 @@ class Health:
             self.reasons.append(reason)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class CouplingStep:
-    """Outcome of one control period (project coordinates, SI).
+    """Outcome of one control period (project coordinates, SI; a plain record, read-only by
+    convention: see :class:`envs.tissue.model.StepResult`).
 
     time : s. depth : edge depth, m. x : slicing travel, m. velocity : (3,) (v_x, v_y, v_z) m/s.
     force : (3,) FE reaction on the blade at the period's end (F_x, F_y, F_z), N.

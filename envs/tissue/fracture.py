@@ -32,6 +32,11 @@ def energy_release_rate(tie_force: NDArray[np.float64], opening: NDArray[np.floa
     """
     if not da > 0.0:
         raise ValueError(f"da must be > 0 m, got {da!r}")
+    if isinstance(tie_force, float) and isinstance(opening, float):
+        # one mode in scalars (the cut's front check, every step): ~10x cheaper than NumPy;
+        # written so that a NaN propagates as np.maximum's does
+        work = -tie_force * opening
+        return (0.0 if work < 0.0 else work) / (2.0 * da)
     work = -np.asarray(tie_force, dtype=float) * np.asarray(opening, dtype=float)
     return np.maximum(0.0, work) / (2.0 * da)
 

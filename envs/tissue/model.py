@@ -90,9 +90,10 @@ class Energies:
                                      + self.removed)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class StepResult:
-    """Outcome of one step.
+    """Outcome of one step (a plain record: a frozen dataclass's __init__ costs 4x as much, ~4 us
+    a step; treat it as read-only).
 
     time : s. force : (3,) resultant contact force ON THE BLADE, (F_x slicing, F_y lateral,
     F_z pressing), N; F_z < 0 when the tissue pushes the blade back up. moment : (3,) moment on
@@ -1185,7 +1186,7 @@ class TissueModel:
             bone_contact=bone_contact, n_contact=n_contact, iterations=iters,
             force_per_length=np.array(F_pl), cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(blade_new[1]), released=0,
-            energy_release_rate=np.zeros(4), friction_force=float(ft_new.sum()) * sym * cfg.length_x,
+            energy_release_rate=np.zeros(4), friction_force=sum(ft_new.tolist()) * sym * cfg.length_x,
             account=dict(self._E))
 
     def _advance_pristine(self, dt: float, pose_new: NDArray[np.float64], vx: float) -> StepResult:

@@ -12,6 +12,7 @@ import pytest
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, TissueConfig, TissueModel
 from envs.tissue.config import FractureConfig
+from envs.tissue.fracture import energy_release_rate
 from envs.tissue.mesh import BONE
 from envs.tissue.presets import CUTTING_BLADE, cutting_config
 
@@ -145,6 +146,22 @@ def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):
     # bone never cut: its elements are all active and the plane's bone nodes never released
     assert model.active.all()
     assert np.all(np.isfinite(model.element_stress()))
+
+
+def test_energy_release_rate_is_the_crack_closure_work_per_area():
+    # VCCT: releasing a tie force F while the faces open by delta releases F delta / 2 per
+    # advance da (Rybicki & Kanninen 1977); a closed (compressed) mode releases nothing. The
+    # scalar path (the front check's) equals the vector path bit for bit, and a NaN propagates.
+    F, delta, da = 12.5, 3e-6, 0.25e-3
+    assert energy_release_rate(-F, delta, da) == pytest.approx(F * delta / (2 * da), rel=1e-15)
+    G = energy_release_rate(np.array([-F, 2.0, -1.0]), np.array([delta, 1e-6, 4e-6]), da)
+    np.testing.assert_allclose(G, [F * delta / (2 * da), 0.0, 4e-6 / (2 * da)], rtol=1e-15)
+    for tie, opening in ((-F, delta), (F, delta), (-0.3, -2e-7), (0.0, delta)):
+        assert energy_release_rate(tie, opening, da) == energy_release_rate(
+            np.array([tie]), np.array([opening]), da)[0]
+    assert math.isnan(energy_release_rate(math.nan, delta, da))
+    with pytest.raises(ValueError, match="da"):
+        energy_release_rate(-F, delta, 0.0)
 
 
 def test_pinned_nodes_stay_the_deepest_of_the_plane_through_a_sliced_cut():
