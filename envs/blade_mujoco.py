@@ -221,9 +221,27 @@ class BladeScene:
 
     @property
     def _warn_number(self) -> NDArray[np.int32]:
-        """MjData's warning counters (a view, fetched anew: a view kept in an attribute would
-        outlive a pickled or copied MjData as a stale copy)."""
-        return self.data.warning.number
+        """MjData's warning counters: a view, cached (fetching it costs ~1 us) with the MjData
+        it views; a pickled or deep-copied scene gets a new MjData, so the cache is not part of
+        its state (:meth:`__getstate__`)."""
+        view = self.__dict__.get("_warn_view")
+        if view is None:
+            view = self._warn_view = self.data.warning.number
+        return view
+
+    @property
+    def _opt(self) -> mujoco.MjOption:
+        """The model's MjOption (cached like :attr:`_warn_number`)."""
+        opt = self.__dict__.get("_opt_view")
+        if opt is None:
+            opt = self._opt_view = self.model.opt
+        return opt
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_warn_view", None)  # views into this scene's MuJoCo structs
+        state.pop("_opt_view", None)
+        return state
 
     # ------------------------------------------------------------------ building
     def _edit_spec(self, spec: mujoco.MjSpec, h, gravcomp: bool, force_limit, kv) -> None:
@@ -666,15 +684,15 @@ class CoupledBladeTissue:
         rec = self._record
         # the sensors are read after the period, from the mj_forward of end_period: the
         # substeps skip them (they do not feed back into the dynamics; ~0.3 us per substep)
-        opt = m.opt
+        opt = sc._opt
         flags = opt.disableflags
         opt.disableflags = flags | _NO_SENSORS
         try:
             n_done, redos, status = linearised_substeps(
                 *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
-                d.xfrc_applied[bid], m.dof_damping, sc._warn_number, qz, qx, dz_, dx_, Fx0, Fy0,
-                Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, self._M, sc._arm, self._state,
-                STATE_SIG, TIME_SIG, rec)
+                d.xfrc_applied[bid], m.dof_damping, sc._warn_number, sc._warn_seen, qz, qx, dz_,
+                dx_, Fx0, Fy0, Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, self._M, sc._arm,
+                self._state, STATE_SIG, TIME_SIG, rec)
         finally:
             opt.disableflags = flags
         self.contact_redos += redos
@@ -683,7 +701,7 @@ class CoupledBladeTissue:
         if status == 2:
             self.health.fail(f"step {self._step_i}: MuJoCo time did not advance in substep "
                              f"{n_done}: its state was reset")
-        w = sc.new_warnings()
+        w = sc.new_warnings() if status else []  # (status 0: no warning since the last check)
         if w:
             warns += w
             self.health.fail(f"step {self._step_i}: MuJoCo warning(s) {w}")

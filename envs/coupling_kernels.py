@@ -126,7 +126,8 @@ def write_cut_load(xfrc, arm, fx, fy, fz, mx, my, mz):
 
 @kernel
 def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, h, qpos, qvel,
-                        xfrc, damping, warnings, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx, kz, xn, zn,
+                        xfrc, damping, warnings, warn_seen, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx,
+                        kz, xn, zn,
                         zc, kb, fric, kt, cap, xa, M, arm, state, state_sig, time_sig,
                         record):
     """Take ``n`` MuJoCo substeps of ``h`` (s) with the linearised cutting reaction.
@@ -148,17 +149,16 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
       twice).
 
     m_addr / d_addr: MjModel / MjData addresses; qpos, qvel, xfrc (6,), damping (nv,) and
-    ``warnings`` (the warning counters) are views into them; qz, qx, dz, dx the slides' qpos and
+    ``warnings`` (the warning counters) are views into them, ``warn_seen`` the counters the
+    caller has already reported (so status 0 means no warning since then); qz, qx, dz, dx the slides' qpos and
     dof indices; ``time_sig`` = TIME_SIG. ``record`` (n, 8): per substep (see RECORD_COLUMNS).
 
-    Stops early after a substep that raised a MuJoCo warning or whose time did not advance
-    (MuJoCo warns on a bad qacc/qpos/qvel and silently resets its data, time included).
+    Stops early after a substep that ends with a MuJoCo warning not yet seen or whose time did
+    not advance (MuJoCo warns on a bad qacc/qpos/qvel and silently resets its data, time
+    included).
     Returns (substeps done, redone substeps, status): status 0 all done, 1 a warning, 2 the
     time did not advance; the tissue pulled in (clipped) or not is in the record's F_z."""
     nw = warnings.shape[0]
-    warn0 = np.empty(nw, dtype=np.int64)
-    for i in range(nw):
-        warn0[i] = warnings[i]
     tbuf = np.empty(1)
     _call_state(mj_get_state, m_addr, d_addr, tbuf.ctypes.data, time_sig)
     t_prev = tbuf[0]
@@ -242,7 +242,7 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
         record[i, 6] = fx
         record[i, 7] = 1.0 if on else 0.0
         for j in range(nw):
-            if warnings[j] != warn0[j]:
+            if warnings[j] != warn_seen[j]:
                 return i + 1, redos, 1
         if not tbuf[0] > t_prev:
             return i + 1, redos, 2

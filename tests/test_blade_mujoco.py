@@ -392,8 +392,9 @@ def _kernel_args(c, **over):
              fric=False, kt=0.0, cap=0.0, xa=0.0)
     a.update(over)
     return (*MUJOCO_C, m._address, d._address, c.frame_skip, sc.timestep, d.qpos, d.qvel,
-            d.xfrc_applied[sc._blade_id], m.dof_damping, sc._warn_number, sc._qz, sc._qx, sc._dz,
-            sc._dx, *a.values(), np.zeros(3), sc._arm, c._state, STATE_SIG, TIME_SIG, c._record)
+            d.xfrc_applied[sc._blade_id], m.dof_damping, sc._warn_number, sc._warn_seen, sc._qz,
+            sc._qx, sc._dz, sc._dx, *a.values(), np.zeros(3), sc._arm, c._state, STATE_SIG,
+            TIME_SIG, c._record)
 
 
 def test_compiled_substeps_call_mujoco_like_the_bindings():

@@ -12,6 +12,7 @@ import sys
 import warnings
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
@@ -326,7 +327,8 @@ def _fe_fails(env, monkeypatch):
 
 
 def _mujoco_warns(env, monkeypatch):
-    monkeypatch.setattr(env._coupled.scene, "new_warnings", lambda: ["mjWARN_BADQACC"])
+    # a warning raised since the last check (its counter moved), whatever raised it
+    env._coupled.scene.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number += 1
 
 
 def _mujoco_blows_up(env, monkeypatch):
