@@ -760,7 +760,9 @@ class CoupledBladeTissue:
         readings = end_period(MJ_FORWARD, m._address, d._address, d.xfrc_applied[bid], sc._arm,
                               *fm, m.dof_damping, dz_, dx_, d.sensordata, sc._s_force,
                               sc._s_torque, d.actuator_force, sc._az, sc._ax)
-        return self._result(tuple(warns), res, readings)
+        # (MuJoCo's state is the one read after the substeps: the FE step and mj_forward do not
+        # move it, so the pose and velocity read then are reused)
+        return self._result(tuple(warns), res, readings, (z1, x1, qv[dx_], -qv[dz_]))
 
     def _fe_step(self, T: float, z: float, vel: tuple[float, float, float]) -> StepResult:
         """Advance the FE model over the period T to depth ``z`` (m) with ``vel`` (v_x, v_y,
@@ -897,17 +899,23 @@ class CoupledBladeTissue:
             pass
         self.fe.restore(after)
 
-    def _result(self, warns, res, readings=None) -> CouplingStep:
+    def _result(self, warns, res, readings=None, state=None) -> CouplingStep:
         """The period's CouplingStep; ``readings``: the F/T reading and servo forces of
-        :func:`envs.coupling_kernels.end_period` (None: read them here)."""
+        :func:`envs.coupling_kernels.end_period`, ``state``: (depth m, x m, v_x, v_z m/s) of
+        the blade (None: read them here)."""
         sc = self.scene
         if readings is None:
             ftf, ftt = sc.read_ft()
             act = sc.actuator_force()
         else:
-            ftf, ftt, act = (np.array(readings[:3]), np.array(readings[3:6]),
-                             np.array(readings[6:]))
-        return CouplingStep(time=self.time, depth=sc.depth, x=sc.x, velocity=sc.velocity,
+            r = np.array(readings)
+            ftf, ftt, act = r[:3], r[3:6], r[6:]
+        if state is None:
+            depth, x, velocity = sc.depth, sc.x, sc.velocity
+        else:
+            depth, x = state[0], state[1]
+            velocity = np.array([state[2], 0.0, state[3]])
+        return CouplingStep(time=self.time, depth=depth, x=x, velocity=velocity,
                             force=self._F.copy(), moment=self._M.copy(), ft_force=ftf,
                             ft_torque=ftt, actuator_force=act,
                             bone_contact=self._bone_n, fe=res,
