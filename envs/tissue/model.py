@@ -1036,14 +1036,15 @@ class TissueModel:
                 break
             self._ensure_cols(fac, S)  # compliance columns missing for some node of S
             resume, u_ip0, u_ap0 = True, u_ip, u_ap
-        u, f = iterate[:, :3], iterate[:, 3:6]  # (the last iterate, for the errors)
         if status == 2:
+            u, f = iterate[:, :3], iterate[:, 3:6]  # (the last iterate)
             err = not_converged(max_iter, tol, u, f, iterate[:, 6], rn, iters)
             err.state.update(time=self._time + dt, pose=blade_new.copy(), nodes=S.copy())
             raise err
         if status == 3:
             raise ContactConvergenceError("contact set did not settle", {"nodes": cand[sel]})
         if status == 4:
+            u, f = iterate[:, :3], iterate[:, 3:6]
             raise ContactJumpError(
                 f"contact solution jumped {jump:.3e} m in a step (limit {limit:.3e} m)",
                 {"u": u, "f": f, "time": self._time + dt, "pose": blade_new.copy(),

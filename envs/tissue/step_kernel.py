@@ -84,11 +84,12 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
     antiplane block is left alone while ``ap_quiet`` (and nothing is prescribed) and its
     solution is 0.
 
-    Returns (status, attempt, sel, S, u_ip, u_ap, pin forces (k, 3) of the prediction, account
-    (the tuple of contact_account, its f_tissue, f_bone and moment as 3-tuples of floats),
-    iterations, jinv of S, W_S, W_nodes, Wf_f, Wf, the last iterate [u | f | gap] (m, 7) and
-    its residual, the pin forces (k, 3) with the contact's, the jump and its limit (m), du_ip,
-    du_ap, viscous dissipation J/m, stored spring energy J/m of ip and ap, whether ip / ap
+    Returns (status, attempt, sel (status 1 and 3 only), S, u_ip, u_ap, pin forces (k, 3) of the
+    prediction, account (the tuple of contact_account, its f_tissue, f_bone and moment as
+    3-tuples of floats), iterations, jinv of S, W_S, W_nodes, Wf_f, Wf, the last iterate
+    [u | f | gap] (m, 7) (status 2 and 4 only) and its residual, the pin forces (k, 3) with the
+    contact's, the jump and its limit (m), du_ip, du_ap (with prescribed values only),
+    viscous dissipation J/m, stored spring energy J/m of ip and ap, whether ip / ap
     were updated, whether the contact phase was skipped). status: 0 done (u_ip / u_ap the
     step's solution); 1 columns missing for S (u_ip / u_ap the pinned prediction: compute
     them and resume); 2 contact not converged; 3 set did not settle; 4 branch jump (the state
@@ -200,16 +201,26 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
                                        q_ap, Kq_ap, KGu_ap, a, Gg, gam, cw, Gi, n_modes)
             visc += v_
             ap_done = True
-    # (each array returned costs ~0.5-1 us to hand to Python: the 3-vectors go as floats, the
-    # last iterate, needed only for an error, as one array)
+    # (each new array returned costs ~0.5-1 us to hand to Python, an input array handed back
+    # almost nothing: the 3-vectors go as floats; what the caller reads only in some cases -
+    # the last iterate [u | f | gap] (m, 7) for an error, the selection for a resume, du for
+    # the work of prescribed values - is replaced by an input array of its type otherwise)
     f_t, f_b, mom = acc[4], acc[5], acc[6]
     account = (acc[0], acc[1], acc[2], acc[3], (f_t[0], f_t[1], f_t[2]), (f_b[0], f_b[1], f_b[2]),
                (mom[0], mom[1], mom[2]), acc[7], acc[8], acc[9], acc[10], acc[11], acc[12],
                acc[13])
-    iterate = np.empty((gap.shape[0], 7))
-    iterate[:, :3] = u
-    iterate[:, 3:6] = f
-    iterate[:, 6] = gap
+    if status == 2 or status == 4:
+        iterate = np.empty((gap.shape[0], 7))
+        iterate[:, :3] = u
+        iterate[:, 3:6] = f
+        iterate[:, 6] = gap
+    else:
+        iterate = pin_forces0  # (not read)
+    if status == 0 or status == 2 or status == 4:
+        sel = sel0  # (not read)
+    if not any_prescribed:
+        du_ip = uP_ip  # (not read)
+        du_ap = uP_ap
     return (status, attempt, sel, S, u_ip_c, u_ap_c, pin_forces, account, it, jinv_out, W_prev,
             W_nodes, Wf_f, Wf_prev, iterate, rn, lam, jump, limit, du_ip, du_ap, visc, s_ip,
             s_ap, ip_done, ap_done, skip and has_blade)
