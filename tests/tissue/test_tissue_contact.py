@@ -11,7 +11,7 @@ from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, signed_distance
 from envs.tissue.contact import nodal_forces
-from envs.tissue.kernels import edge_normals, gaps
+from envs.tissue.kernels import _lu_solve_small, edge_normals, gaps
 from envs.tissue.mesh import BONE, kerf_elements
 
 ELASTIC = PronyMaterial(E_inf=6.9e5, nu0=0.45)
@@ -262,3 +262,23 @@ def test_wedge_force_does_not_depend_on_position_between_nodes():
     f = [_wedge_force(o, 1.0) for o in (0.0, 0.25 * h, 0.5 * h)]
     assert max(f) / min(f) < 1.05
     assert _wedge_force(0.5 * h, 0.0) < 0.2 * f[0]
+
+
+def test_newton_small_lu_solve_matches_lapack_and_pivots():
+    # the contact Newton's in-place LU (partial pivoting) against LAPACK's dgesv on matrices
+    # like its own (I - W df/du: identity plus a stiff, non-symmetric part, n = 3-24) and on
+    # one that needs pivoting (zero leading entry): the same solution to 1e-13 relative (the
+    # condition numbers here are 28-230, so round-off of 1e-16 grows to at most ~1e-13)
+    rng = np.random.default_rng(3)
+    for n in (3, 6, 12, 24):
+        J = np.eye(n) + 50.0 * rng.standard_normal((n, n)) / n
+        b = rng.standard_normal(n)
+        x = b.copy()
+        _lu_solve_small(J.copy(), x)
+        np.testing.assert_allclose(x, np.linalg.solve(J, b), rtol=1e-13, atol=1e-13 * abs(x).max())
+    P = np.array([[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]])
+    x = np.array([1.0, 2.0, 3.0])
+    _lu_solve_small(P.copy(), x)
+    np.testing.assert_allclose(P @ x, [1.0, 2.0, 3.0], rtol=1e-14)
+    with pytest.raises(ValueError, match="singular"):  # rank 1: the second pivot is exactly 0
+        _lu_solve_small(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2))
