@@ -7,7 +7,8 @@ thread counts set to 1 below), steps per second, and the error of its pressing-f
 against the reference (the finest mesh at the smallest step, run in the same invocation):
 RMS and peak of F_n - F_n,ref over the tissue phase, relative to the RMS / peak of F_n,ref (the
 reference is interpolated to the preset's depths), the error of the mean force over the cut,
-and the error of the bone-contact time.
+and the error of the bone-contact time; the contact Newton iterations of the timed cut (its
+releases included) are a deterministic measure of the solver's work, unlike the times.
 
 (Steps are split internally so that the blade travels at most half an element per substep:
 at 1 cm/s the reference's 5 ms steps run as 2.5 ms substeps.)
@@ -68,6 +69,7 @@ def full_cut_steps(model: TissueModel, dt: float) -> dict:
     z0, z_end = -2e-5, cfg.tissue_thickness + 2e-5
     n = int(math.ceil((z_end - z0) / (SPEED * dt)))
     depth, Fn, bone, wall = [], [], [], []
+    iterations = 0
     for k in range(1, n + 1):
         z = min(z0 + SPEED * dt * k, z_end)
         t0 = time.perf_counter()
@@ -76,11 +78,13 @@ def full_cut_steps(model: TissueModel, dt: float) -> dict:
         depth.append(z)
         Fn.append(-r.force[2])
         bone.append(r.bone_contact)
+        iterations += r.iterations
     e = model.energies
     return dict(depth=np.array(depth), Fn=np.array(Fn), bone=np.array(bone), wall=np.array(wall),
                 t_bone=model.bone_contact_time, nodes=model.n_nodes, tt=cfg.tissue_thickness,
                 balance=e.balance_error / e.external_work, timing=dict(model.timing),
-                cut=model.cut_depth, snaps=model.snap_events, deferred=model.deferred_releases)
+                cut=model.cut_depth, snaps=model.snap_events, deferred=model.deferred_releases,
+                iterations=iterations)
 
 
 def errors(run: dict, ref: dict) -> dict:
@@ -114,8 +118,8 @@ def main(argv=None) -> int:
           flush=True)
     print("| preset | h_cut (mm) | dt (ms) | nodes | ms/step (mean) | ms/step (median) | steps/s | "
           "s per full cut | RMS err F_n | peak err F_n | mean-force err | bone time err (ms) | "
-          "energy balance |")
-    print("|" + "---|" * 13)
+          "energy balance | Newton iterations |")
+    print("|" + "---|" * 14)
     results = {}
     for name, fid in FIDELITIES.items():
         cfg = cutting_config(name)
@@ -126,7 +130,7 @@ def main(argv=None) -> int:
               f"{1e3 * w.mean():.2f} | {1e3 * np.median(w):.2f} | {1.0 / w.mean():.0f} | "
               f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {100 * err['peak']:.1f}% | "
               f"{100 * err['mean']:.1f}% | {1e3 * err['t_bone']:.1f} | "
-              f"{100 * run['balance']:.2f}% |", flush=True)
+              f"{100 * run['balance']:.2f}% | {run['iterations']} |", flush=True)
         results[name] = (1.0 / w.mean(), err["rms"])
     for name, (speed, rms) in FLOORS.items():
         got_speed, got_rms = results[name]
