@@ -985,9 +985,9 @@ class TissueModel:
         pins, contact, branch-jump check, history update), with the compliance columns a new
         contact set needs and the errors raised here. Updates the contact solver's caches (in
         ``fac`` and the chord start); the caller books the rest. Returns (the account tuple of
-        :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap, pin forces
-        (plane indices P, their forces (|P|, 3) with the contact's) or None without pins, du_ip,
-        du_ap, viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
+        :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap, the forces
+        (|P|, 3) of the pins (the plane's |P| deepest nodes, see :attr:`cut_depth`) with the
+        contact's or None without pins, du_ip, du_ap (with prescribed values only), viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
         not updated); the account's f_tissue and f_bone ((y, z, x), N/m) and moment come as
         3-tuples of floats."""
         cfg = self.config
@@ -1052,7 +1052,7 @@ class TissueModel:
         if S.size:
             self._jinv, self._jinv_nodes = jinv, S
         self.contact_free_steps += skipped
-        return (account, iters, u_ip, u_ap, None if pins is None else (pins[1], lam), du_ip,
+        return (account, iters, u_ip, u_ap, None if pins is None else lam, du_ip,
                 du_ap, visc, s_ip if ip_done else None, s_ap if ap_done else None)
 
     def _advance(self, dt: float, pose: NDArray[np.float64] | None, vx: float,
@@ -1158,11 +1158,10 @@ class TissueModel:
         self._anchor = new_anchor
         self._ft_prev = ft_new
         self._pen_prev = pen_new
-        if pin_forces is not None:  # pin forces of the uncut plane: its pinned nodes are the
-            lam = pin_forces[1]     # deepest |P| (see cut_depth), so slices, not P's indices
-            front = self._pin_force.size - lam.shape[0]
+        if pin_forces is not None:  # the uncut plane's pins: its deepest |P| nodes (cut_depth)
+            front = self._pin_force.size - pin_forces.shape[0]
             self._pin_force[:front] = 0.0
-            self._pin_force[front:] = lam[:, 0]
+            self._pin_force[front:] = pin_forces[:, 0]
         if bone_contact and math.isnan(self._bone_time):
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:
