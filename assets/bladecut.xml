@@ -22,7 +22,8 @@ top is world z = 0; bone occupies [0, bone_thickness], tissue [bone_thickness, s
 
 Values owned by THIS file (the mount, not the cut): masses of the carriages and blade holder,
 steel density of the blade, servo gains and force limits, the substep, the blade's visual height
-(custom numeric "blade_height"), the holder size (custom numeric "holder_size").
+(custom numeric "blade_height"), the holder size (custom numeric "holder_size"), the drives'
+integral gains (custom numeric "servo_kp").
 -->
 <mujoco model="bladecut">
   <compiler angle="radian" autolimits="true"/>
@@ -40,6 +41,11 @@ steel density of the blade, servo gains and force limits, the substep, the blade
     <!-- visual height of the blade above its edge, m; holder box half-sizes (x, y, z), m -->
     <numeric name="blade_height" data="0.02"/>
     <numeric name="holder_size" data="0.012 0.004 0.006"/>
+    <!-- integral action of the drives' velocity loops (z, x), N/m: force = kv (v_cmd - v)
+         + kp (r - q), r the integrated command, |kp (r - q)| <= the force limit (anti-windup);
+         kp / kv = 100 1/s (integral time 10 ms, one control period); run by the coupling's
+         substep loop (envs/coupling_kernels.py), docs/coupling.md -->
+    <numeric name="servo_kp" data="2.5e5 1.2e5"/>
   </custom>
 
   <visual>
@@ -114,7 +120,8 @@ steel density of the blade, servo gains and force limits, the substep, the blade
   <actuator>
     <!-- Velocity servos with force limits: the action of BladeCut-v0 is a commanded blade
          velocity, and a saturating force is what protects the bone in a real drive.
-         force = kv (ctrl - qdot), clamped to forcerange. kv is integrated implicitly while the
+         force = kv (ctrl - qdot), clamped to forcerange; the coupling writes
+         ctrl = v_cmd + (kp / kv) (r - q) every substep (integral action, "servo_kp" above). kv is integrated implicitly while the
          force is within its range, explicitly when clamped; kv h / m_eff = 0.89 (z), 0.93 (x)
          < 1 keeps the clamped servo free of bang-bang chatter (docs/coupling.md). -->
     <velocity name="v_z" joint="slide_z" kv="2500" forcerange="-100 100" ctrlrange="-0.05 0.05"/>

@@ -55,8 +55,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from envs.coupling_kernels import (MJ_FORWARD, MUJOCO_C, RECORD_COLUMNS, STATE_SIG, TIME_SIG,
-                                   end_period, ft_reading, linearised_substeps,
+from envs.coupling_kernels import (MJ_FORWARD, MUJOCO_C, RECORD_COLUMNS, SERVO_ENTRIES,
+                                   STATE_SIG, TIME_SIG, end_period, ft_reading, linearised_substeps,
                                    lowest_contact_depth, write_cut_load)
 from envs.tissue import ContactConvergenceError, StepResult, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, outline, signed_distance
@@ -162,6 +162,10 @@ class BladeScene:
         False removes it (free-fall tests).
     force_limit : optional (F_z max, F_x max) of the servos, N (default: the template's).
     kv : optional (kv_z, kv_x) servo velocity gains, N s/m (default: the template's).
+    kp : optional (kp_z, kp_x) integral gains of the drives' velocity loops, N/m, >= 0
+        (default: the template's custom numeric ``servo_kp``; 0: a plain proportional velocity
+        servo, which lags its command by F / kv under a load F). The loop runs in the coupling's
+        substeps (:class:`CoupledBladeTissue`); :meth:`mj_step` alone is the P servo.
 
     Attributes
     ----------
@@ -175,7 +179,8 @@ class BladeScene:
     def __init__(self, config: TissueConfig, xml: str | Path | None = None,
                  timestep: float | None = None, gravity_compensation: bool = True,
                  force_limit: tuple[float, float] | None = None,
-                 kv: tuple[float, float] | None = None):
+                 kv: tuple[float, float] | None = None,
+                 kp: tuple[float, float] | None = None):
         if not isinstance(config, TissueConfig):
             raise ValueError("config must be an envs.tissue.TissueConfig")
         if config.blade is None:
@@ -186,7 +191,7 @@ class BladeScene:
         self.config = config
         h = _pos_float("timestep", timestep, allow_none=True)
         spec = mujoco.MjSpec.from_file(str(path))
-        self._edit_spec(spec, h, bool(gravity_compensation), force_limit, kv)
+        self._edit_spec(spec, h, bool(gravity_compensation), force_limit, kv, kp)
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         m = self.model
@@ -214,6 +219,9 @@ class BladeScene:
                              float(m.actuator_forcerange[self._ax, 1]))
         self._velocity_limit = (float(m.actuator_ctrlrange[self._az, 1]),
                                 float(m.actuator_ctrlrange[self._ax, 1]))
+        #: (kv_z, kv_x) velocity gains of the servos, N s/m
+        self.servo_kv = (float(m.actuator_gainprm[self._az, 0]),
+                         float(m.actuator_gainprm[self._ax, 0]))
         self._warn_seen = np.zeros(len(self.data.warning), dtype=np.int64)
         self.reset()
         # the blade only translates: the arm from its centre of mass to the edge is constant
@@ -244,7 +252,7 @@ class BladeScene:
         return state
 
     # ------------------------------------------------------------------ building
-    def _edit_spec(self, spec: mujoco.MjSpec, h, gravcomp: bool, force_limit, kv) -> None:
+    def _edit_spec(self, spec: mujoco.MjSpec, h, gravcomp: bool, force_limit, kv, kp) -> None:
         cfg = self.config
         b = cfg.blade
         L = cfg.length_x
@@ -253,6 +261,12 @@ class BladeScene:
         hs = num["holder_size"].astype(float)
         if not (H > 0.0 and np.all(hs > 0.0) and hs.shape == (3,)):
             raise ValueError("the template's custom numerics blade_height / holder_size are invalid")
+        gains = num.get("servo_kp", np.zeros(2)) if kp is None else kp
+        kp_zx = _finite_scalars("kp", gains, 2)
+        if min(kp_zx) < 0:
+            raise ValueError(f"kp must be >= 0 (kp_z, kp_x) in N/m, got {gains!r}")
+        #: (kp_z, kp_x) integral gains of the drives' velocity loops, N/m
+        self.servo_kp = (kp_zx[0], kp_zx[1])
         self.blade_height = H
         self.y_pose = float(cfg.initial_pose[0]) if cfg.initial_pose is not None else cfg.y_cut
         self.surface_height = cfg.tissue_thickness + (cfg.bone_thickness if cfg.has_bone else 0.0)
@@ -465,9 +479,15 @@ class CouplingStep:
     time : s. depth : edge depth, m. x : slicing travel, m. velocity : (3,) (v_x, v_y, v_z) m/s.
     force : (3,) FE reaction on the blade at the period's end (F_x, F_y, F_z), N.
     moment : (3,) FE moment about the edge, N m. ft_force, ft_torque : (3,) F/T sensor reading
-    (tool on mount, see :meth:`BladeScene.read_ft`). actuator_force : (2,) (F_z, F_x) N.
-    bone_contact : FE bone (or rigid base) contact. fe : the FE :class:`StepResult` (None if the
-    FE step failed). stiffness : (k_z, k_x, k_b, k_t) for the next period, N/m: tissue
+    at the period's end (tool on mount, see :meth:`BladeScene.read_ft`). ft_force_mean : (3,)
+    the F/T force averaged over the period's substeps (what a sensor sampled at the substep
+    rate behind a period-long boxcar filter delivers: an event inside the period shows in it),
+    N. actuator_force : (2,) (F_z, F_x) N.
+    bone_contact : FE bone (or rigid base) contact at the period's end. bone_touch : the blade
+    was on the bone (or base) at any substep of the period or at its end. bone_force_peak : the
+    largest bone (or base) normal force of the period, N >= 0: over the substeps, the FE
+    model's contact law as linearised for them, and the FE force at the end. fe : the FE
+    :class:`StepResult` (None if the FE step failed). stiffness : (k_z, k_x, k_b, k_t) for the next period, N/m: tissue
     tangents in depth and slicing, bone normal stiffness, bone friction stick stiffness.
     healthy : the run is still healthy. warnings : MuJoCo warnings raised in this period.
     """
@@ -480,8 +500,11 @@ class CouplingStep:
     moment: NDArray[np.float64]
     ft_force: NDArray[np.float64]
     ft_torque: NDArray[np.float64]
+    ft_force_mean: NDArray[np.float64]
     actuator_force: NDArray[np.float64]
     bone_contact: bool
+    bone_touch: bool
+    bone_force_peak: float
     fe: StepResult | None
     stiffness: tuple[float, float, float, float]
     healthy: bool
@@ -543,7 +566,8 @@ class CoupledBladeTissue:
         self.secant_min_travel = 1e-6
         self.implicit = bool(implicit)
         #: diagnostics: when True, every substep appends (time s, depth m, v_z m/s, applied F_z
-        #: N, x m, v_x m/s, applied F_x N, bone spring on) to :attr:`substeps`
+        #: N, x m, v_x m/s, applied F_x N, bone spring on, bone spring force F_b,z N) to
+        #: :attr:`substeps` (the substep's end state and the whole reaction that acted over it)
         self.record_substeps = False
         self.substeps: list[tuple] = []
         self._probe_dz = 1e-7  # m, finite-difference probe of the bone stiffness along depth
@@ -553,6 +577,16 @@ class CoupledBladeTissue:
         # work arrays of the compiled substep loop: its record, and the state it saves
         self._record = np.zeros((fs, RECORD_COLUMNS))
         self._state = np.zeros(mujoco.mj_stateSize(self.scene.model, STATE_SIG))
+        # the drives' velocity loops (run by the substep kernel): gains kp / kv and anti-windup
+        # bands F_max / kp of the reference lead, z then x (a zero gain: a plain P servo)
+        sc = self.scene
+        self._servo = np.zeros(SERVO_ENTRIES)
+        for i, (kp, kv, f) in enumerate(zip(sc.servo_kp, sc.servo_kv, sc._force_limit)):
+            self._servo[2 + i] = kp / kv
+            self._servo[4 + i] = f / kp if kp > 0.0 else 0.0
+        #: bone contact law of the FE model probed ahead of a possible touch: (k_b N/m, z_c m)
+        #: per probe sequence (diagnostics), and the number of FE probe steps it took
+        self.touch_probes = 0
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -603,8 +637,11 @@ class CoupledBladeTissue:
         self.fe_retries = 0
         self.probes = 0
         self.contact_redos = 0
+        self._servo[6] = self.scene.data.qpos[self.scene._qz]  # references at the pose
+        self._servo[7] = self.scene.data.qpos[self.scene._qx]
         self.scene.apply_cut_load(self._F, self._M)
         self.scene.forward()
+        self._period_stats = (self._ft_static(), False, 0.0)
         return self._result((), None)
 
     # ------------------------------------------------------------------ bone geometry
@@ -666,6 +703,11 @@ class CoupledBladeTissue:
         m, d = sc.model, sc.data
         qz, qx, dz_, dx_, bid = sc._qz, sc._qx, sc._dz, sc._dx, sc._blade_id
         h = sc.timestep
+        v0 = d.qvel.tolist()
+        v0z, v0x = -v0[dz_], v0[dx_]
+        if (self.implicit and self.config.has_bone and not self._bone_n
+                and math.isfinite(v0z) and math.isfinite(v0x)):
+            self._probe_touch(v_z, v0x)
         Fb = self._F_bone.tolist() if self.implicit else [0.0, 0.0, 0.0]
         F = self._F.tolist()
         Fx0, Fy0, Fz0 = F[0] - Fb[0], F[1] - Fb[1], F[2] - Fb[2]
@@ -687,17 +729,22 @@ class CoupledBladeTissue:
         opt = sc._opt
         flags = opt.disableflags
         opt.disableflags = flags | _NO_SENSORS
+        servo = self._servo
+        vlz, vlx = sc._velocity_limit
+        servo[0] = -min(max(v_z, -vlz), vlz)  # (world slide sign; the servo's command range)
+        servo[1] = min(max(v_x, -vlx), vlx)
         try:
             n_done, redos, status = linearised_substeps(
                 *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
                 d.xfrc_applied[bid], m.dof_damping, sc._warn_number, sc._warn_seen, qz, qx, dz_,
                 dx_, Fx0, Fy0, Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, self._M, sc._arm,
-                self._state, STATE_SIG, TIME_SIG, rec)
+                self._state, STATE_SIG, TIME_SIG, rec, d.ctrl, sc._az, sc._ax, servo)
         finally:
             opt.disableflags = flags
         self.contact_redos += redos
         if self.record_substeps:
-            self.substeps += [(*r[:7], bool(r[7])) for r in rec[:n_done].tolist()]
+            self.substeps += [(*r[:7], bool(r[7]), r[8]) for r in rec[:n_done].tolist()]
+        self._period_stats = self._substep_stats(rec[:n_done], Fy0, v0z, v0x)
         if status == 2:
             self.health.fail(f"step {self._step_i}: MuJoCo time did not advance in substep "
                              f"{n_done}: its state was reset")
@@ -763,6 +810,96 @@ class CoupledBladeTissue:
         # (MuJoCo's state is the one read after the substeps: the FE step and mj_forward do not
         # move it, so the pose and velocity read then are reused)
         return self._result(tuple(warns), res, readings, (z1, x1, qv[dx_], -qv[dz_]))
+
+    def _ft_static(self) -> list[float]:
+        """The F/T force (3,) at rest under the current load: F + m_tool g (project axes)."""
+        g = float(-self.scene._opt.gravity[2])
+        f = self._F.tolist()
+        return [f[0], f[1], f[2] + self.scene.blade_mass * g]
+
+    def _substep_stats(self, rec: NDArray[np.float64], fy: float, v0z: float, v0x: float
+                       ) -> tuple[list[float], bool, float]:
+        """(F/T force averaged over the substeps (3,) N, bone touched, peak bone spring force
+        N) of the period from the substep record ``rec``; ``fy`` the lateral load, (v0z, v0x)
+        the blade velocity at the period's start, m/s.
+
+        The tool below the sensor (mass m) obeys m a = F_cut + m g - F_ft, so the period mean
+        of the reading is mean(F_cut) + m g - m (v_end - v_start) / T exactly (the substeps'
+        F_cut is what MuJoCo applied, the record's whole linearised reaction)."""
+        n = rec.shape[0]
+        if n == 0:
+            return self._ft_static(), False, 0.0
+        sc = self.scene
+        m_tool = sc.blade_mass
+        g = float(-sc._opt.gravity[2])
+        t_span = n * sc.timestep
+        last = rec[n - 1].tolist()
+        fz = float(rec[:, 3].sum()) / n
+        fx = float(rec[:, 6].sum()) / n
+        ft = [fx - m_tool * (last[5] - v0x) / t_span, fy,
+              fz + m_tool * g - m_tool * (last[2] - v0z) / t_span]
+        touched = bool(rec[:, 7].any())
+        peak = float(-rec[:, 8].min()) if touched else 0.0
+        if not all(map(math.isfinite, ft + [peak])):  # (a blown-up substep: health fails)
+            return self._ft_static(), touched, 0.0
+        return ft, touched, max(peak, 0.0)
+
+    def _probe_touch(self, v_z: float, v_x: float) -> None:
+        """The FE model's own bone contact law ahead of a touch, so that the substeps stop the
+        blade with the stiffness the FE model has, from the first touch on.
+
+        When the blade, off the bone, could reach the geometric contact depth z_g within this
+        period (at 1.5x the larger of its speed and the command, plus the drive's reference
+        lead), FE steps of the period are taken from a snapshot (and undone) to z_g + d for d
+        = 0.25, 0.5, ... um until two poses are in bone contact; the secant through them gives
+        k_b and the depth z_c where the FE contact force starts. The a-priori bound
+        ``k_bone_prior`` (the node penalty without the bone's compliance, ~300x the FE's law)
+        stopped the blade within ~1 nm of z_g with tens of newtons that the FE model, at that
+        pose, did not have (0-0.1 N)."""
+        zg = float(self._z_c)
+        if not math.isfinite(zg):
+            return
+        sc = self.scene
+        T = self._T
+        z_n = float(self._q_n[1])
+        lead = abs(float(self._servo[6] - sc.data.qpos[sc._qz]))
+        reach = 1.5 * T * max(abs(float(-sc.data.qvel[sc._dz])), abs(v_z)) + lead + 1e-6
+        if zg - z_n > reach:
+            return
+        fe = self.fe
+        snap = fe.snapshot()
+        retries, nsub = self.fe_retries, self._last_nsub
+        found: list[tuple[float, float]] = []
+        d = 0.25e-6
+        try:
+            while d <= 0.25e-3 and len(found) < 2:
+                z = zg + d
+                res = self._fe_step(T, z, (v_x if self.config.slicing else 0.0, 0.0,
+                                           (z - z_n) / T))
+                fe.restore(snap)
+                self.touch_probes += 1
+                fb = -float(res.bone_force[2])
+                if res.bone_contact and fb > 0.0:
+                    found.append((z, fb))
+                    d *= 2.0
+                else:
+                    d *= 4.0
+        except ContactConvergenceError:
+            fe.restore(snap)
+            return
+        finally:
+            self.fe_retries, self._last_nsub = retries, nsub
+        if not found:
+            return
+        (z2, f2) = found[-1]
+        k = (f2 - found[0][1]) / (z2 - found[0][0]) if len(found) == 2 else 0.0
+        if not k > 0.0:
+            k = f2 / (z2 - zg)
+        self._k_b = float(k)
+        self._z_c = float(z2 - f2 / k)
+        self._k_b_measured = True
+        if not self._k_t_measured:
+            self._k_t = self.config.friction_stiffness_ratio * self._k_b
 
     def _fe_step(self, T: float, z: float, vel: tuple[float, float, float]) -> StepResult:
         """Advance the FE model over the period T to depth ``z`` (m) with ``vel`` (v_x, v_y,
@@ -915,10 +1052,14 @@ class CoupledBladeTissue:
         else:
             depth, x = state[0], state[1]
             velocity = np.array([state[2], 0.0, state[3]])
+        ft_mean, touched, peak = self._period_stats
+        if self._bone_n:
+            peak = max(peak, abs(float(self._F_bone[2])))
         return CouplingStep(time=self.time, depth=depth, x=x, velocity=velocity,
                             force=self._F.copy(), moment=self._M.copy(), ft_force=ftf,
-                            ft_torque=ftt, actuator_force=act,
-                            bone_contact=self._bone_n, fe=res,
+                            ft_torque=ftt, ft_force_mean=np.array(ft_mean),
+                            actuator_force=act, bone_contact=self._bone_n,
+                            bone_touch=touched or self._bone_n, bone_force_peak=peak, fe=res,
                             stiffness=(float(self._k[1]), float(self._k[0]), float(self._k_b),
                                        float(self._k_t)),
                             healthy=self.health.ok, warnings=tuple(warns))

@@ -14,6 +14,9 @@ tissue pushes the blade up).
 
 Action: Box([-1, 1]^2), float32, clipped to the box: (a_z, a_x) -> commanded blade velocities
 v_z = a_z * max_press_speed (> 0 presses deeper, < 0 withdraws) and v_x = a_x * max_slice_speed.
+The drives are proportional-integral velocity servos with force limits (docs/coupling.md): in
+free motion and in steady cutting the blade moves at the commanded speed; against the bone the
+force rises with the servo's compliance (1 / kp = 4 um/N along z) up to its force limit.
 A non-finite action raises ValueError.
 
 Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
@@ -24,8 +27,10 @@ Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
 * ``contact``: 1.0 once that first contact has happened, else 0.0;
 * ``x``: slicing travel from the x encoder, m;
 * ``velocity``: (v_z, v_x), m/s;
-* ``force``: the F/T sensor's force, tared for the tool weight, as (F_z pressing, F_y lateral,
-  F_x slicing), N, with Gaussian noise of standard deviation ``force_noise`` N per component;
+* ``force``: the F/T sensor's force averaged over the control period (its 1 kHz readings
+  behind a period-long boxcar anti-aliasing filter, so a touch inside the period shows in that
+  period), tared for the tool weight, as (F_z pressing, F_y lateral, F_x slicing), N, with
+  Gaussian noise of standard deviation ``force_noise`` N per component;
 * ``previous_action``: the (clipped) action of the previous step (0 after reset);
 * ``force_history``: the measured ``force`` of the ``force_history`` previous periods, newest
   first, 3 components each (zeros before the first steps).
@@ -35,8 +40,10 @@ randomized parameter are privileged: they are in ``info`` only.
 
 Reward (each term is an ``info`` entry; every weight a constructor argument, >= 0):
 ``reward_progress = progress_weight * (increase of the cut depth in m)``,
-``reward_bone_contact = -bone_contact_weight`` in a period that ends in bone contact,
-``reward_bone_force = -bone_force_weight * |F_bone|`` (N, the FE bone contact force),
+``reward_bone_contact = -bone_contact_weight`` in a period in which the blade touched the bone
+(at any substep, ``info["bone_contact"]``),
+``reward_bone_force = -bone_force_weight * F_bone`` (N, the period's peak bone contact force,
+``info["bone_force"]``; the FE force at the period's end is ``info["bone_force_end"]``),
 ``reward_time = -time_weight * dt`` and ``reward_ctrl = -ctrl_cost_weight * dt * |a|^2``
 (``dt`` = control period, s: time and effort are priced per second, so the balance does not
 change with ``frame_skip``); ``reward`` is their sum.
@@ -367,18 +374,17 @@ class BladeCutEnv(gym.Env, EzPickle):
             new_cut = self._cut_depth
         progress = max(new_cut - self._cut_depth, 0.0)
         self._cut_depth = max(new_cut, self._cut_depth)
-        bone_force = math.hypot(*fe.bone_force.tolist()) if fe is not None else 0.0
-        self._bone_touched |= cs.bone_contact
+        self._bone_touched |= cs.bone_touch
         self._terms = {
             "reward_progress": self.progress_weight * progress,
-            "reward_bone_contact": -self.bone_contact_weight * float(cs.bone_contact),
-            "reward_bone_force": -self.bone_force_weight * bone_force,
+            "reward_bone_contact": -self.bone_contact_weight * float(cs.bone_touch),
+            "reward_bone_force": -self.bone_force_weight * cs.bone_force_peak,
             "reward_time": -self.time_weight * self.dt,
             "reward_ctrl": -self.ctrl_cost_weight * self.dt * (a0 * a0 + a1 * a1),
         }
         reward = float(sum(self._terms.values()))
         self._ends = {
-            "bone_contact_end": self.terminate_on_bone_contact and cs.bone_contact,
+            "bone_contact_end": self.terminate_on_bone_contact and cs.bone_touch,
             "cut_through": self.terminate_on_cut_through and self._uncut <= self.cut_through_margin,
             "withdrawn": cs.depth < -self.withdraw_height,
             "out_of_workspace": abs(cs.x) > self.slice_limit,
@@ -419,8 +425,9 @@ class BladeCutEnv(gym.Env, EzPickle):
 
     # ------------------------------------------------------------------ observation, info
     def _measure(self, cs: CouplingStep) -> NDArray[np.float64]:
-        """Tared, noisy F/T force as (F_z, F_y, F_x), N."""
-        fx, fy, fz = cs.ft_force.tolist()  # (scalar code: ~3x cheaper on 3-vectors)
+        """Tared, noisy F/T force as (F_z, F_y, F_x), N: the period mean of the sensor's
+        substep readings (:attr:`CouplingStep.ft_force_mean`) plus the noise."""
+        fx, fy, fz = cs.ft_force_mean.tolist()  # (scalar code: ~3x cheaper on 3-vectors)
         tx, ty, tz = self._tare.tolist()
         s = self._params["force_noise"]
         n0, n1, n2 = self.np_random.standard_normal(3).tolist()
@@ -452,8 +459,9 @@ class BladeCutEnv(gym.Env, EzPickle):
             "blade_depth": cs.depth,
             "remaining_thickness": th - cs.depth,
             "bone_depth": th,
-            "bone_contact": bool(cs.bone_contact),
-            "bone_force": math.hypot(*fe.bone_force.tolist()) if fe is not None else 0.0,
+            "bone_contact": bool(cs.bone_touch),
+            "bone_force": cs.bone_force_peak,
+            "bone_force_end": math.hypot(*fe.bone_force.tolist()) if fe is not None else 0.0,
             "true_force": cs.force.copy(),
             "bone_touched": self._bone_touched,
             "is_success": bool(self._uncut <= self.cut_through_margin and not self._bone_touched),

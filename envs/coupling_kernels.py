@@ -34,8 +34,9 @@ from numba.extending import intrinsic
 
 from envs.numba_cache import kernel
 
-__all__ = ["MJ_FORWARD", "MUJOCO_C", "RECORD_COLUMNS", "STATE_SIG", "TIME_SIG", "end_period",
-           "ft_reading", "linearised_substeps", "lowest_contact_depth", "write_cut_load"]
+__all__ = ["MJ_FORWARD", "MUJOCO_C", "RECORD_COLUMNS", "SERVO_ENTRIES", "STATE_SIG", "TIME_SIG",
+           "end_period", "ft_reading", "linearised_substeps", "lowest_contact_depth",
+           "write_cut_load"]
 
 #: the state a redone substep restores (what the scheme reads back), and the time alone
 STATE_SIG = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
@@ -102,9 +103,17 @@ def _call_state(typingctx, fn, m, d, buf, spec):
 
     return types.void(fn, m, d, buf, spec), codegen
 
-#: columns of the substep record: time s, depth m, v_z m/s, applied F_z N, x m, v_x m/s,
-#: applied F_x N, bone spring on (1/0)
-RECORD_COLUMNS = 8
+#: columns of the substep record: time s, depth m, v_z m/s, F_z N, x m, v_x m/s, F_x N, bone
+#: spring on (1/0), bone spring force F_b,z N; the state is the substep's end state and the
+#: forces are the whole linearised reaction that acted over the substep (its explicit part and
+#: the implicit stiffness part -h k v at the end velocity, project sign: F_z < 0 pushes the
+#: blade up)
+RECORD_COLUMNS = 9
+
+#: entries of the servo array of :func:`linearised_substeps`: commanded velocities (world
+#: slide sign), integral gains kp / kv (1/s), anti-windup bounds of the reference lead (m) and
+#: the integrated references (world slide coordinates, m) of z and x
+SERVO_ENTRIES = 8
 
 
 @kernel
@@ -129,8 +138,16 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
                         xfrc, damping, warnings, warn_seen, qz, qx, dz, dx, Fx0, Fy0, Fz0, kx,
                         kz, xn, zn,
                         zc, kb, fric, kt, cap, xa, M, arm, state, state_sig, time_sig,
-                        record):
+                        record, ctrl, az, ax, servo):
     """Take ``n`` MuJoCo substeps of ``h`` (s) with the linearised cutting reaction.
+
+    The drives' velocity loops run here, at the substep rate: each substep writes the command
+    ``ctrl[a] = v_cmd + g (r - q)`` of the velocity servo (force kv (ctrl - qdot), so the drive
+    force is kv (v_cmd - qdot) + kv g (r - q): proportional-integral on the velocity error, the
+    reference r = integral of v_cmd), then advances r by v_cmd h and keeps r within
+    ``e_max`` = F_max / (kv g) of q (anti-windup: the integral part never asks for more than
+    the force limit). ``servo`` (SERVO_ENTRIES,): v_cmd z, v_cmd x (world slide sign), g_z,
+    g_x (1/s; 0: the plain P servo), e_max z, e_max x (m), r_z, r_x (updated in place).
 
     Each substep, with the state (x, z = depth, v_x, v_z) at its start:
     * tissue: F_x = Fx0 - kx (x - xn), F_z = Fz0 - kz (z - zn); F_z is set to 0 (and its
@@ -165,11 +182,14 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
     damp_z = np.nan
     damp_x = np.nan
     redos = 0
+    vcz, vcx, gz, gx, emz, emx = servo[0], servo[1], servo[2], servo[3], servo[4], servo[5]
     for i in range(n):
         z = -qpos[qz]
         x = qpos[qx]
         vz = -qvel[dz]
         vx = qvel[dx]
+        ctrl[az] = vcz + gz * (servo[6] - qpos[qz])
+        ctrl[ax] = vcx + gx * (servo[7] - qpos[qx])
         fz_t = Fz0 - kz * (z - zn)
         kz_t = kz
         if Fz0 <= 0.0 and fz_t > 0.0:
@@ -232,15 +252,22 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
             redos += 1
         if fric and not stick:  # the anchor follows the slip
             xa = qpos[qx] + slip_dir * cap / kt
+        # the drives' references advance, within their anti-windup band about the position
+        rz = servo[6] + vcz * h
+        rx = servo[7] + vcx * h
+        servo[6] = min(max(rz, qpos[qz] - emz), qpos[qz] + emz)
+        servo[7] = min(max(rx, qpos[qx] - emx), qpos[qx] + emx)
         _call_state(mj_get_state, m_addr, d_addr, tbuf.ctypes.data, time_sig)
+        vz1 = -qvel[dz]
         record[i, 0] = tbuf[0]
         record[i, 1] = -qpos[qz]
-        record[i, 2] = -qvel[dz]
-        record[i, 3] = fz
+        record[i, 2] = vz1
+        record[i, 3] = fz - damp_z * vz1
         record[i, 4] = qpos[qx]
         record[i, 5] = qvel[dx]
-        record[i, 6] = fx
+        record[i, 6] = fx - damp_x * qvel[dx]
         record[i, 7] = 1.0 if on else 0.0
+        record[i, 8] = -kb * (-qpos[qz] - zc) if on else 0.0
         for j in range(nw):
             if warnings[j] != warn_seen[j]:
                 return i + 1, redos, 1

@@ -272,9 +272,11 @@ def test_slicing_on_bone_has_no_stick_slip_chatter(v_x, regime):
     bone, mu = 0.3: limit mu |F_z| = 15 N. The x servo's stall force kv_x v_x is 12 N
     (stick: the blade stays put, F_x = -12 N) or 60 N clamped to 50 N (slide: F_x = -15 N, the
     blade slides at v_x - 15 N / kv_x). Friction's stick spring is ~1e8 N/m: the dF_x/dx probe
-    makes it implicit; the bounds are 1e-6 relative (the FE's contact tolerance is 1e-8 h)."""
+    makes it implicit; the bounds are 1e-6 relative (the FE's contact tolerance is 1e-8 h).
+    Plain P servos (kp = 0): their stall forces kv v set the two regimes (the integral action
+    would take both to the force limits)."""
     cfg = TissueConfig(tissue_thickness=1e-3, foundation="bone", bone_E=20e9)
-    c = CoupledBladeTissue(cfg)
+    c = CoupledBladeTissue(cfg, kp=(0.0, 0.0))
     _slot_to_bone(c)
     out = [c.step(0.02, 0.0 if i < 20 else v_x) for i in range(60)]
     assert c.healthy, c.health.reasons
@@ -384,17 +386,19 @@ def test_copied_model_still_sees_mujoco_warnings(how):
 def _kernel_args(c, **over):
     """Arguments of envs.coupling_kernels.linearised_substeps for the coupled model ``c``: zero
     load and tangents, no bone spring, unless overridden."""
-    from envs.coupling_kernels import MUJOCO_C, STATE_SIG, TIME_SIG
+    from envs.coupling_kernels import MUJOCO_C, SERVO_ENTRIES, STATE_SIG, TIME_SIG
 
     sc = c.scene
     m, d = sc.model, sc.data
     a = dict(Fx0=0.0, Fy0=0.0, Fz0=0.0, kx=0.0, kz=0.0, xn=0.0, zn=0.0, zc=np.inf, kb=0.0,
              fric=False, kt=0.0, cap=0.0, xa=0.0)
     a.update(over)
+    servo = np.zeros(SERVO_ENTRIES)  # zero integral gains: the plain servo on ctrl
+    servo[:2] = d.ctrl[[sc._az, sc._ax]]
     return (*MUJOCO_C, m._address, d._address, c.frame_skip, sc.timestep, d.qpos, d.qvel,
             d.xfrc_applied[sc._blade_id], m.dof_damping, sc._warn_number, sc._warn_seen, sc._qz,
             sc._qx, sc._dz, sc._dx, *a.values(), np.zeros(3), sc._arm, c._state, STATE_SIG,
-            TIME_SIG, c._record)
+            TIME_SIG, c._record, d.ctrl, sc._az, sc._ax, servo)
 
 
 def test_compiled_substeps_call_mujoco_like_the_bindings():

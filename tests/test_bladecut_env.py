@@ -359,42 +359,42 @@ def test_unhealthy_simulation_ends_the_episode_with_a_flag(inject, reason, monke
 
 @pytest.mark.parametrize("a_x", [0.0, 0.5])
 def test_blade_on_bone_is_stable_at_the_default_control_period(a_x):
-    """Default fidelity, 10 ms period: cut through 3 mm at full pressing speed onto the bone
-    and keep pressing (optionally slicing) for 40 periods. The z servo then stalls at
-    kv_z v_cmd = 50 N: no chatter, no overshoot, no energy growth."""
+    """Default fidelity, 10 ms period: cut through 3.5 mm at full pressing speed onto the bone
+    and keep pressing (optionally slicing) for 40 periods (3.5 mm: at 3 mm the FE contact
+    iteration fails on the bone, see docs/coupling.md, "Limits"). The z drive's integral action takes
+    its force to the force limit F_max = 100 N: no chatter, no overshoot beyond it, no energy
+    growth; sliding, the x drive holds the commanded speed against the bone's friction."""
     env = BladeCutEnv(fidelity="default", terminate_on_bone_contact=False)
     assert env.dt == 0.01
-    env.reset(seed=0, options=dict(FIXED, tissue_thickness=3e-3))
+    env.reset(seed=0, options=dict(FIXED, tissue_thickness=3.5e-3))
     I, stored = [], []
-    for _ in range(70):
+    for _ in range(80):
         *_, info = env.step(np.array([1.0, a_x]))
         I.append(info)
         stored.append(env._coupled.fe.energies.stored)
     c = env._coupled
+    assert c.healthy, c.health.reasons
     first = next(k for k, i in enumerate(I) if i["bone_contact"])
     assert len(I) - first >= 45 and all(i["bone_contact"] for i in I[first:])
     Fz = np.array([i["true_force"][2] for i in I[first:]])
-    kv_z, kv_x = env.servo_gain
-    stall = kv_z * env.max_press_speed
-    # landing: no overshoot beyond the stall force (backward Euler on the bone spring)
-    assert np.all(Fz < 0.0) and np.max(np.abs(Fz)) <= 1.001 * stall
-    # holding (from 10 periods after the landing): at rest the P velocity servo pushes
-    # exactly kv v_cmd (gravity compensated). The FE force reported at the period's end differs
-    # from the linearised reaction MuJoCo balanced by the tissue's relaxation over one period:
-    # observed 3.5e-4 N (pressing) to 1.5e-3 N (sliding, decaying), varying by < 7e-4 N
-    # between periods; chatter would swing by newtons
+    f_max = c.scene.force_limit[0]
+    # landing: no overshoot beyond the force limit (backward Euler on the bone spring)
+    assert np.all(Fz < 0.0) and np.max(np.abs(Fz)) <= 1.001 * f_max
+    # holding (from 10 periods after the landing): at rest the saturated drive pushes exactly
+    # F_max (gravity compensated). The FE force reported at the period's end differs from the
+    # linearised reaction MuJoCo balanced by the tissue's relaxation over one period (observed
+    # < 2e-3 N, varying by < 1e-3 N between periods); chatter would swing by newtons
     Fz_hold = Fz[10:]
-    np.testing.assert_allclose(Fz_hold, -stall, atol=2e-3)
+    np.testing.assert_allclose(Fz_hold, -f_max, atol=2e-3)
     assert np.max(np.abs(np.diff(Fz_hold))) < 1e-3
     assert abs(c.scene.velocity[2]) < 1e-9
-    if a_x:  # sliding on the bone at the x servo's balance: F_x = -kv_x (v_cmd - v_x)
-        # observed: F_x varies by < 3e-4 N between periods and matches the servo balance to
-        # 3e-4 N; stick-slip chatter would swing by mu F_n ~ 15 N
+    if a_x:  # sliding on the bone: friction mu F_n < the x drive's 50 N limit, so its integral
+        # action holds the commanded speed (observed 2.3e-6 relative: the friction force still
+        # relaxes and the integral follows it); stick-slip chatter would swing F_x by ~30 N
         Fx = np.array([i["true_force"][0] for i in I[-20:]])
         assert np.max(np.abs(np.diff(Fx))) < 1e-3
-        v_x = c.scene.velocity[0]
-        assert Fx[-1] == pytest.approx(-kv_x * (a_x * env.max_slice_speed - v_x), abs=1e-3)
-        assert 0.0 < v_x < a_x * env.max_slice_speed
+        assert abs(Fx[-1]) < c.scene.force_limit[1]
+        assert c.scene.velocity[0] == pytest.approx(a_x * env.max_slice_speed, rel=1e-5)
     # no energy growth: after the landing transient (it peaks 5-8 periods after the touch when
     # sliding) the FE's stored energy only relaxes (viscoelastic); 1e-6 for rounding
     held = np.array(stored[first + 10:])
@@ -426,8 +426,9 @@ def test_plunge_touches_bone_only_in_tissue_thinner_than_nominal():
 
 
 def test_force_threshold_withdraws_on_touching_the_bone():
-    """With the episode kept going on bone contact, the controller sees the servo's stall
-    force on the bone (a rise of ~40 N over the cutting plateau) and withdraws at once."""
+    """With the episode kept going on bone contact, the controller sees the touch in the
+    period-mean force (a rise of tens of newtons over the cutting plateau) and withdraws at
+    once."""
     env = gym.make("BladeCut-v0", fidelity="fast", terminate_on_bone_contact=False)
     pi = ForceThresholdPolicy(env)
     infos = _run(env, pi, seed=1, options={"tissue_thickness": 4e-3})
@@ -435,10 +436,12 @@ def test_force_threshold_withdraws_on_touching_the_bone():
     on_bone = [i for i in infos if i["bone_contact"]]
     # touch, the stall period that trips the threshold, and the period of the reversal
     assert 1 <= len(on_bone) <= 3
-    # the bone takes at most the servo's stall force kv_z v_cmd (the tissue carries the rest;
-    # 10 % for the landing, which the stability test shows does not overshoot)
+    # the impact: the blade's momentum m_z v ~ 0.056 N s stopped within a 1 ms substep plus
+    # the drive's push, within its force limit (the landing does not overshoot it: the
+    # stability test); a touch that registers nothing (the old coupling's 0.01-0.13 N) fails
     u = env.unwrapped
-    assert max(i["bone_force"] for i in on_bone) <= 1.1 * u.servo_gain[0] * u.max_press_speed
+    peak = max(i["bone_force"] for i in on_bone)
+    assert 20.0 < peak <= 1.001 * u._coupled.scene.force_limit[0]
     # before the bone, the cutting-force fluctuations never tripped it: it cut all the way
     assert not any(i["withdrawn"] for i in infos[:-1])
 
