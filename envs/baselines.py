@@ -7,14 +7,19 @@
 * :class:`ForceThresholdPolicy`: constant-velocity plunge that stops and withdraws when the
   pressing force rises above its recent level by a threshold (the bone is much stiffer than the
   tissue, so contact with it shows as a sharp rise of the pressing force).
+* :class:`TwoPhasePolicy`: full speed down to a safe encoder depth (below the thinnest tissue
+  of the randomization), then slow, withdrawing on a force rise.
+* :class:`SlopePolicy`: a slow press that withdraws when the force's slope against depth (the
+  stiffening of the thinning layer above the bone) exceeds a threshold.
 * :class:`OraclePolicy`: knows the true tissue thickness and blade depth (privileged, read from
   the environment): presses to ``stop_margin`` above the bone, then withdraws. An upper bound,
   not a deployable controller.
 
-The first two read the observation only (its layout from ``env.obs_slices``) and accept a batch
-of observations (n_envs, obs_dim) as from a vectorized environment. All three end an episode the
+The first four read the observation only (its layout from ``env.obs_slices``) and accept a batch
+of observations (n_envs, obs_dim) as from a vectorized environment. All five end an episode the
 environment's way, by withdrawing the blade above ``withdraw_height``; the decision to withdraw
-is kept in the observation itself (a negative previous pressing action), so they are stateless.
+is kept in the observation itself (a negative previous pressing action), so they are stateless
+(except :class:`SlopePolicy`, whose depth window is longer than the force history).
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ from numpy.typing import NDArray
 
 from analytics.validation import in_range
 
-__all__ = ["PlungePolicy", "ForceThresholdPolicy", "OraclePolicy", "BASELINES", "evaluate"]
+__all__ = ["PlungePolicy", "ForceThresholdPolicy", "TwoPhasePolicy", "SlopePolicy",
+           "OraclePolicy", "BASELINES", "evaluate"]
 
 
 class _ScriptedPolicy:
@@ -76,37 +82,120 @@ class PlungePolicy(_ScriptedPolicy):
 
 class ForceThresholdPolicy(_ScriptedPolicy):
     """Press at ``speed`` (in (0, 1]); once the encoder depth since contact exceeds
-    ``arm_depth`` (m, default 0.5 mm: past the cut initiation transient), stop and withdraw when
+    ``arm_depth`` (m, default 1 mm: past the cut initiation, where the force rises from 0 to
+    the plateau within 1-2 periods, and past the 0.8 mm that the 4-period force history spans
+    at full speed), stop and withdraw when
     the pressing force |F_z| exceeds the median |F_z| of the observation's force history (the
     cutting plateau; the median ignores single-period spikes) by more than ``rise`` N.
 
-    Default ``rise`` 15 N, from the forces of the cutting model (docs/environment.md): steady
-    cutting at full speed takes 8-13 N, and the cut-front releases give single-period spikes of
-    up to ~10 N above the plateau; a blade on bone is held by the z servo at its stall force
-    kv_z v_cmd = 50 N at full speed within one period. Needs ``force_history >= 1``.
+    Default ``rise`` 4 N: the largest period-to-period rise of the period-mean force in steady
+    cutting at full speed is 0.3-3.3 N, and a touch of the bone at full speed shows as a rise
+    of tens of newtons within the period; ``rise`` was chosen on the validation scenarios
+    (docs/environment.md, "Baselines"). Needs ``force_history >= 1``.
     """
 
-    def __init__(self, env, rise: float = 15.0, arm_depth: float = 0.5e-3, speed: float = 1.0):
+    def __init__(self, env, rise: float = 4.0, arm_depth: float = 1e-3, speed: float = 1.0):
         super().__init__(env, speed)
         if self.env.force_history < 1:
             raise ValueError("ForceThresholdPolicy needs an environment with force_history >= 1")
         self.rise = in_range("rise", rise, 0.0, np.inf)
         self.arm_depth = in_range("arm_depth", arm_depth, 0.0, np.inf, low_open=False)
 
-    def _stop(self, obs):
-        if self._value(obs, "depth")[0] < self.arm_depth:
-            return False
+    def _jump(self, obs) -> bool:
+        """The pressing force rose by more than ``rise`` over the history's median."""
         f_now = abs(self._value(obs, "force")[0])
         plateau = np.median(np.abs(self._value(obs, "force_history")[0::3]))  # past F_z
         return bool(f_now - plateau > self.rise)
+
+    def _stop(self, obs):
+        return self._value(obs, "depth")[0] >= self.arm_depth and self._jump(obs)
+
+
+class TwoPhasePolicy(ForceThresholdPolicy):
+    """Full ``speed`` down to the encoder depth ``safe_depth`` (m since the first contact),
+    then ``slow_speed`` (fractions of the maximum pressing speed), withdrawing on a force rise
+    of more than ``rise`` N over the history's median (as :class:`ForceThresholdPolicy`).
+
+    Default ``safe_depth`` 2.5 mm: the thinnest tissue of the default randomization is 3 mm,
+    and the cut front runs up to ~0.5 mm ahead of the edge near the bone; ``slow_speed`` 0.1
+    (2 mm/s: a touch then meets the drive's kv v = 5 N stall plus its integral ramp of
+    0.5 N/ms); ``rise`` 1.5 N: at 2 mm/s the steady period-to-period change is below 0.3 N.
+    Both chosen on the validation scenarios (docs/environment.md, "Baselines")."""
+
+    def __init__(self, env, safe_depth: float = 2.5e-3, slow_speed: float = 0.1,
+                 rise: float = 1.5, speed: float = 1.0):
+        super().__init__(env, rise=rise, arm_depth=0.0, speed=speed)
+        self.safe_depth = in_range("safe_depth", safe_depth, 0.0, np.inf, low_open=False)
+        self.slow_speed = in_range("slow_speed", slow_speed, 0.0, 1.0, high_open=False)
+
+    def _action(self, obs):
+        a = super()._action(obs)
+        if a[0] > 0.0 and self._value(obs, "depth")[0] >= self.safe_depth:
+            a[0] = self.slow_speed
+        return a
+
+    def _stop(self, obs):
+        return self._value(obs, "depth")[0] >= self.safe_depth and self._jump(obs)
+
+
+class SlopePolicy(_ScriptedPolicy):
+    """Press at ``speed`` (fraction of the maximum pressing speed) and withdraw when the slope
+    of the pressing force against the encoder depth, fitted by least squares over the last
+    ``window`` (m) of travel, exceeds ``slope`` (N/m), once the encoder depth since contact
+    exceeds ``arm_depth`` + ``window`` (past the cut initiation).
+
+    The remaining layer stiffens as it thins: the converged model's slope is about 0.25 N/mm
+    with more than 1.5 mm left, 0.5-0.7 N/mm at 1.5-0.5 mm and 2-4 N/mm below 0.5 mm
+    (docs/cutting.md). Defaults ``speed`` 0.1 (2 mm/s), ``window`` 0.3 mm, ``slope`` 1.0 N/mm
+    (1e3 N/m), ``arm_depth`` 0.5 mm, chosen on the validation scenarios
+    (docs/environment.md, "Baselines"). The fit needs more than the observation's force
+    history, so this policy keeps (depth, force) per environment of a batch; a new episode is
+    recognised by its first observation (no contact, zero previous action)."""
+
+    def __init__(self, env, slope: float = 1.0e3, window: float = 0.3e-3,
+                 arm_depth: float = 0.5e-3, speed: float = 0.1):
+        super().__init__(env, speed)
+        self.slope = in_range("slope", slope, 0.0, np.inf)
+        self.window = in_range("window", window, 0.0, np.inf)
+        self.arm_depth = in_range("arm_depth", arm_depth, 0.0, np.inf, low_open=False)
+        self._tracks: dict[int, list[tuple[float, float]]] = {}
+        self._row = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim == 1:
+            self._row = 0
+            return self._action(obs), state
+        out = []
+        for i, o in enumerate(obs):
+            self._row = i
+            out.append(self._action(o))
+        return np.stack(out), state
+
+    def _stop(self, obs):
+        depth = float(self._value(obs, "depth")[0])
+        fresh = (self._value(obs, "contact")[0] == 0.0
+                 and not np.any(self._value(obs, "previous_action")))
+        track = self._tracks.setdefault(self._row, [])
+        if fresh:
+            track.clear()
+        track.append((depth, abs(float(self._value(obs, "force")[0]))))
+        if depth < self.arm_depth + self.window:
+            return False
+        while track and track[0][0] < depth - self.window:
+            track.pop(0)
+        d, f = np.array(track).T
+        if len(d) < 3 or np.ptp(d) < 0.5 * self.window:
+            return False
+        return bool(np.polyfit(d, f, 1)[0] > self.slope)
 
 
 class OraclePolicy(_ScriptedPolicy):
     """Privileged: reads the true tissue thickness, blade depth and cutting force from the
     (single, unwrapped) environment; presses at ``speed`` (in (0, 1]) towards the depth
     ``thickness - stop_margin`` (m, default 0.1 mm), commanding at most the speed that closes
-    the remaining gap in one control period plus the z servo's steady error |F_z| / kv (a P
-    velocity servo lags its command by that under load), and withdraws once within
+    the remaining gap in one control period (the drives track the commanded speed), and
+    withdraws once within
     ``tolerance`` (m, default 10 um) of the target. ``predict`` takes single observations."""
 
     def __init__(self, env, stop_margin: float = 0.1e-3, tolerance: float = 10e-6,
@@ -126,8 +215,7 @@ class OraclePolicy(_ScriptedPolicy):
         a = super()._action(obs)
         if a[0] > 0.0:
             e = self.env
-            v = self._gap() / e.dt + abs(e.true_force[2]) / e.servo_gain[0]
-            a[0] = min(self.speed, v / e.max_press_speed)
+            a[0] = min(self.speed, self._gap() / e.dt / e.max_press_speed)
         return a
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -139,7 +227,8 @@ class OraclePolicy(_ScriptedPolicy):
 
 
 #: the baselines by name (constructors taking the environment)
-BASELINES = {"plunge": PlungePolicy, "threshold": ForceThresholdPolicy, "oracle": OraclePolicy}
+BASELINES = {"plunge": PlungePolicy, "threshold": ForceThresholdPolicy,
+             "two_phase": TwoPhasePolicy, "slope": SlopePolicy, "oracle": OraclePolicy}
 
 
 def evaluate(env, policy, episodes: int = 20, seed: int = 0) -> dict[str, float]:

@@ -210,7 +210,7 @@ def test_tiny_run_report(tiny_run):
               "figures/thickness.png", "figures/traces.png", "figures/frame.png"):
         assert (rep / f).is_file() and (rep / f).stat().st_size > 0, f
     data = json.loads((rep / "metrics.json").read_text())
-    assert set(data["controllers"]) == {"ppo", "plunge", "threshold", "oracle"}
+    assert set(data["controllers"]) == {"ppo", "plunge", "threshold", "two_phase", "slope", "oracle"}
     assert data["evaluation"]["deterministic"] and data["evaluation"]["test_scenarios"] == 3
     for m in data["controllers"].values():
         for key, (lo, hi) in {"cut_yield": (0, 1), "bone_touched": (0, 1),
@@ -220,8 +220,12 @@ def test_tiny_run_report(tiny_run):
             assert s["n"] == 3
             for v in (s["mean"], s["std"], *s["ci"]):
                 assert math.isfinite(v)
-            assert lo <= s["min"] <= s["ci"][0] <= s["mean"] <= s["ci"][1] <= s["max"] <= hi
-    assert len(data["episodes"]) == 12
+            # a bootstrap mean of equal values equals them only to rounding: 1e-12 relative
+            eps = 1e-12 * max(abs(s["min"]), abs(s["max"]), 1e-300)
+            assert lo <= s["min"] <= s["max"] <= hi
+            assert s["min"] - eps <= s["ci"][0] <= s["mean"] + eps
+            assert s["mean"] - eps <= s["ci"][1] <= s["max"] + eps
+    assert len(data["episodes"]) == 18  # 6 controllers x 3 scenarios
     html = (rep / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 4
     text = (rep / "summary.txt").read_text()

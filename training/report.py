@@ -30,7 +30,8 @@ from training.scenarios import Scenario  # noqa: E402
 
 __all__ = ["learning_curves", "cut_frame", "thickness_bins", "results_text", "write_report"]
 
-_COLORS = {"plunge": "tab:orange", "threshold": "tab:green", "oracle": "0.35"}
+_COLORS = {"plunge": "tab:orange", "threshold": "tab:green", "two_phase": "tab:red",
+           "slope": "tab:brown", "oracle": "0.35"}
 _PPO_COLORS = ("tab:blue", "tab:purple", "tab:cyan", "navy", "tab:pink")
 
 

@@ -1,0 +1,78 @@
+"""Parameter sweep of the observation-only baselines of BladeCut-v0 on the validation scenarios.
+
+For every grid point of each baseline (``envs.baselines``: force threshold, two-phase, slope)
+the table gives the mean return, the bone-touch rate, the cut fraction (cut depth / tissue
+thickness) and the success rate over the first ``--episodes`` scenarios of the validation set
+(``training.scenarios``; the test set is never used for tuning). The defaults of the baselines
+are the best mean return of this sweep at the chosen fidelity (docs/environment.md,
+"Baselines").
+
+Usage: python benchmarks/tune_baselines.py [--fidelity default] [--episodes 12]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import itertools  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from envs.baselines import ForceThresholdPolicy, SlopePolicy, TwoPhasePolicy  # noqa: E402
+from envs.bladecut_v0 import BladeCutEnv  # noqa: E402
+from training.scenarios import scenario_set  # noqa: E402
+
+#: the grids: baseline -> (class, {parameter: values})
+GRIDS = {
+    "threshold": (ForceThresholdPolicy, {"rise": [1.5, 3.0, 6.0, 15.0]}),
+    "two_phase": (TwoPhasePolicy, {"slow_speed": [0.05, 0.1, 0.2], "rise": [0.75, 1.5, 3.0]}),
+    "slope": (SlopePolicy, {"slope": [0.8e3, 1.0e3, 1.2e3, 1.5e3, 2e3], "speed": [0.1, 0.2]}),
+}
+
+
+def run(env: BladeCutEnv, policy, scenarios) -> dict[str, float]:
+    """Mean return, touch rate, cut fraction and success over ``scenarios``."""
+    s = dict.fromkeys(("return", "touched", "cut_fraction", "success"), 0.0)
+    for sc in scenarios:
+        obs, _ = env.reset(seed=sc.seed, options=dict(sc.options))
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(policy.predict(obs)[0])
+            s["return"] += r
+            done = term or trunc
+        s["touched"] += info["bone_touched"]
+        s["cut_fraction"] += info["cut_depth"] / info["tissue_thickness"]
+        s["success"] += info["is_success"]
+    return {k: v / len(scenarios) for k, v in s.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fidelity", default="default")
+    ap.add_argument("--episodes", type=int, default=12)
+    ap.add_argument("--only", choices=sorted(GRIDS), nargs="*", default=None)
+    a = ap.parse_args(argv)
+    env = BladeCutEnv(fidelity=a.fidelity)
+    scenarios = scenario_set("validation", a.episodes, {"fidelity": a.fidelity})
+    print(f"# validation scenarios 0-{a.episodes - 1}, fidelity {a.fidelity}")
+    print("| baseline | parameters | return | bone touched | cut fraction | success |")
+    print("|---|---|---|---|---|---|")
+    for name in a.only or GRIDS:
+        cls, grid = GRIDS[name]
+        for values in itertools.product(*grid.values()):
+            kw = dict(zip(grid, values))
+            s = run(env, cls(env, **kw), scenarios)
+            par = ", ".join(f"{k}={v:g}" for k, v in kw.items())
+            print(f"| {name} | {par} | {s['return']:.2f} | {s['touched']:.0%} | "
+                  f"{s['cut_fraction']:.3f} | {s['success']:.0%} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
