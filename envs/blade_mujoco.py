@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from envs.coupling_kernels import (MJ_FORWARD, MUJOCO_C, RECORD_COLUMNS, SERVO_ENTRIES,
                                    STATE_SIG, TIME_SIG, end_period, ft_reading, linearised_substeps,
-                                   lowest_contact_depth, write_cut_load)
+                                   lowest_contact_depth, period_stats, write_cut_load)
 from envs.tissue import ContactConvergenceError, StepResult, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, outline, signed_distance
 from envs.tissue.mesh import BONE, boundary_edges
@@ -833,16 +833,12 @@ class CoupledBladeTissue:
         m_tool = sc.blade_mass
         g = float(-sc._opt.gravity[2])
         t_span = n * sc.timestep
-        last = rec[n - 1].tolist()
-        fz = float(rec[:, 3].sum()) / n
-        fx = float(rec[:, 6].sum()) / n
-        ft = [fx - m_tool * (last[5] - v0x) / t_span, fy,
-              fz + m_tool * g - m_tool * (last[2] - v0z) / t_span]
-        touched = bool(rec[:, 7].any())
-        peak = float(-rec[:, 8].min()) if touched else 0.0
+        fz, fx, touched, peak, v1z, v1x = period_stats(rec, n)
+        ft = [fx - m_tool * (v1x - v0x) / t_span, fy,
+              fz + m_tool * g - m_tool * (v1z - v0z) / t_span]
         if not all(map(math.isfinite, ft + [peak])):  # (a blown-up substep: health fails)
             return self._ft_static(), touched, 0.0
-        return ft, touched, max(peak, 0.0)
+        return ft, touched, peak
 
     def _probe_touch(self, v_z: float, v_x: float) -> None:
         """The FE model's own bone contact law ahead of a touch, so that the substeps stop the

@@ -36,7 +36,7 @@ from envs.numba_cache import kernel
 
 __all__ = ["MJ_FORWARD", "MUJOCO_C", "RECORD_COLUMNS", "SERVO_ENTRIES", "STATE_SIG", "TIME_SIG",
            "end_period", "ft_reading", "linearised_substeps", "lowest_contact_depth",
-           "write_cut_load"]
+           "period_stats", "write_cut_load"]
 
 #: the state a redone substep restores (what the scheme reads back), and the time alone
 STATE_SIG = int(mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
@@ -275,6 +275,25 @@ def linearised_substeps(mj_step, mj_get_state, mj_set_state, m_addr, d_addr, n, 
             return i + 1, redos, 2
         t_prev = tbuf[0]
     return n, redos, 0
+
+
+@kernel
+def period_stats(record, n):
+    """Sums over the first ``n`` rows of a substep ``record`` (see RECORD_COLUMNS): (mean F_z N,
+    mean F_x N, bone spring on in any substep, largest bone spring force |F_b,z| N, end v_z,
+    end v_x m/s)."""
+    fz = 0.0
+    fx = 0.0
+    on = False
+    peak = 0.0
+    for i in range(n):
+        fz += record[i, 3]
+        fx += record[i, 6]
+        if record[i, 7] != 0.0:
+            on = True
+            if -record[i, 8] > peak:
+                peak = -record[i, 8]
+    return fz / n, fx / n, on, peak, record[n - 1, 2], record[n - 1, 5]
 
 
 @kernel

@@ -105,7 +105,7 @@ def test_coupled_mean_reading_equals_the_end_reading_in_steady_cutting():
 def test_drives_move_the_blade_at_the_commanded_speed(v_cmd):
     """Steady cutting of the default tissue (6-13 N of cutting force): the blade's mean speed
     between 1 and 3 mm depth is the commanded one within 10% (the issue's bound; observed
-    within 0.5%). A plain P servo (kp = 0) stalls below ~4 mm/s and cuts at 1.1-1.4 mm/s when
+    within 0.1%). A plain P servo (kp = 0) stalls below ~4 mm/s and cuts at 1.64 mm/s when
     commanded 5 mm/s."""
     c = CoupledBladeTissue(cutting_config("default"))
     t, z = [], []
@@ -125,7 +125,7 @@ def test_drives_move_the_blade_at_the_commanded_speed(v_cmd):
 
 def test_plain_p_servo_lags_its_command():
     """The reason for the integral action: kp = 0 (kv only) at 5 mm/s in the default tissue
-    cuts at well under the command (observed 1.1-1.4 mm/s); bound: below 60%."""
+    cuts at well under the command (observed 1.64 mm/s); bound: below 60%."""
     c = CoupledBladeTissue(cutting_config("default"), kp=(0.0, 0.0))
     t, z = [], []
     while c.time < 1.5:
