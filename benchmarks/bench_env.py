@@ -19,7 +19,10 @@ configuration: the usual case with randomization), "warm" takes it from the mode
 the FE model (``TissueModel.step``, probes included), the rest of the coupling (MuJoCo substeps,
 tangent updates, sensors) and the environment itself (observation, reward, info, wrappers).
 
-Usage: python benchmarks/bench_env.py [--seconds S] [--quick]
+A second table times PPO end to end (SB3 PPO, 2 environments in a DummyVecEnv, MLP 64-64,
+n_steps 512: rollouts and updates) on BladeCut-v0 against the same PPO on HalfCheetah-v5.
+
+Usage: python benchmarks/bench_env.py [--seconds S] [--quick] [--ppo-steps N]
 """
 
 from __future__ import annotations
@@ -170,6 +173,42 @@ def run(seconds: float) -> list[dict]:
     return rows + [ref]
 
 
+#: PPO settings of the end-to-end rows (those of training/configs/quick.yaml that set the cost
+#: of an update; the same for both environments)
+PPO_KWARGS = dict(n_steps=512, batch_size=128, n_epochs=5, learning_rate=1e-4,
+                  policy_kwargs=dict(net_arch=[64, 64]))
+
+
+def ppo_rate(env_id: str, timesteps: int, **env_kwargs) -> float:
+    """Environment steps per second of PPO training end to end (rollouts and updates) on
+    ``env_id``: SB3's PPO with :data:`PPO_KWARGS`, 2 environments in a DummyVecEnv, one torch
+    thread; after one untimed rollout-and-update of warm-up."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_vec_env(env_id, n_envs=2, seed=0, env_kwargs=env_kwargs)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", **PPO_KWARGS)
+    model.learn(2 * PPO_KWARGS["n_steps"])
+    t = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    rate = timesteps / (time.perf_counter() - t)
+    venv.close()
+    return rate
+
+
+def ppo_table(timesteps: int, fidelities: tuple[str, ...]) -> str:
+    """PPO end to end on BladeCut-v0 at each fidelity against HalfCheetah-v5, same run."""
+    ref = ppo_rate("HalfCheetah-v5", timesteps)
+    out = ["| env | PPO env steps/s | / PPO on HalfCheetah |", "|---|---|---|",
+           f"| HalfCheetah-v5 | {ref:.0f} | 1.000 |"]
+    for fidelity in fidelities:
+        r = ppo_rate("BladeCut-v0", timesteps, fidelity=fidelity)
+        out.append(f"| BladeCut-v0 {fidelity} | {r:.0f} | {r / ref:.3f} |")
+    return "\n".join(out)
+
+
 def table(rows: list[dict]) -> str:
     ref = rows[-1]["steps_per_s"]
     out = ["| env | policy | steps/s | / HalfCheetah | floor | with actions, steps/s | "
@@ -196,11 +235,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0,
                     help="step time measured per row, s (default %(default)s)")
     ap.add_argument("--quick", action="store_true", help="3 s per row")
+    ap.add_argument("--ppo-steps", type=int, default=4096,
+                    help="timed PPO env steps per environment (0: no PPO rows; "
+                         "default %(default)s)")
     args = ap.parse_args(argv)
     seconds = 3.0 if args.quick else args.seconds
     print(f"# bench_env: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, {os.cpu_count()} CPUs, {seconds:g} s of steps per row")
     print(table(run(seconds)))
+    if args.ppo_steps > 0:
+        print(f"\n# PPO end to end ({args.ppo_steps} env steps timed, settings: PPO_KWARGS)")
+        print(ppo_table(args.ppo_steps, ("default", "fast")))
     return 0
 
 
