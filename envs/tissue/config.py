@@ -118,7 +118,11 @@ class TissueConfig:
     Mesh: ``h_cut`` element size at the cut path y = ``cut_y`` (None = mid-width) within
     ``band_halfwidth``; graded by ``growth`` up to ``h_max`` away from it; tissue rows of size
     ``h_cut * depth_ratio`` at the surface, growing by ``tissue_growth`` with depth (1 = uniform,
-    the default: the cut path runs through the whole depth).
+    the default: the cut path runs through the whole depth). ``interface_zone`` > 0 (m) grades
+    the tissue rows toward the bone instead: rows of ``h_cut`` over the last ``interface_zone``
+    above the interface (where the bone approach is resolved), growing by ``growth`` from there
+    up to ``h_cut * depth_ratio`` at the surface, capped at ``tissue_thickness / ROWS_MIN``
+    (:attr:`surface_depth_ratio`); 0 (default) = uniform rows of ``h_cut * depth_ratio``.
     ``slicing`` False drops u_x (2 DOF per node; v_x must then be 0).
     ``out_of_plane`` "plane_strain" (e_xx = 0) or "generalized" (uniform free e_xx, zero axial
     resultant). ``volumetric`` "bbar" (default) or "full" (locking, for demonstration only).
@@ -133,11 +137,15 @@ class TissueConfig:
     ``substep_travel``: a step whose in-plane blade travel (or an eighth of its slicing travel)
     exceeds ``substep_travel * h_cut`` is split internally into equal substeps (at most ``max_substeps``;
     0 disables), so that contact onset, stick-slip and the energy account stay resolved.
+    ``front_split``: a cut's step (or substep) whose edge reaches the cut front's node is split
+    at the first quarter of the step past it, so the release follows the edge within a quarter
+    step instead of up to a step late (False, the default: releases after each step).
     ``initial_pose`` (y, z) of the blade at reset, m (None = above the cut path, 1 mm clear).
     ``fracture``: a :class:`FractureConfig` makes the tissue cuttable along y = ``cut_y`` (the
     mesh gets a tied zero-thickness cut plane there); None (default) = no cutting, no cut plane.
-    Cutting needs uniform tissue rows (``tissue_growth`` = 1), the cut plane at mid-width (the
-    scene is symmetric about it and only one half is meshed) and h_cut <= tissue_thickness / 8.
+    Cutting needs tissue rows without ``tissue_growth`` (= 1; an ``interface_zone`` may grade
+    them), the cut plane at mid-width (the scene is symmetric about it and only one half is
+    meshed) and h_cut * surface_depth_ratio <= tissue_thickness / 8.
     """
 
     width: float = 15e-3
@@ -154,6 +162,7 @@ class TissueConfig:
     growth: float = 1.3
     depth_ratio: float = 1.0
     tissue_growth: float = 1.0
+    interface_zone: float = 0.0
     cut_y: float | None = None
     slicing: bool = True
     out_of_plane: str = "plane_strain"
@@ -167,6 +176,7 @@ class TissueConfig:
     contact_edge_radius: float = 1.0
     substep_travel: float = 0.5
     max_substeps: int = 200
+    front_split: bool = False
     initial_pose: tuple[float, float] | None = None
     fracture: FractureConfig | None = None
 
@@ -175,6 +185,7 @@ class TissueConfig:
                      "depth_ratio", "penalty_factor", "contact_tol", "length_x"):
             _pos(name, getattr(self, name))
         _pos("bone_thickness", self.bone_thickness, allow_zero=True)
+        _pos("interface_zone", self.interface_zone, allow_zero=True)
         _pos("friction_stiffness_ratio", self.friction_stiffness_ratio)
         _pos("substep_travel", self.substep_travel, allow_zero=True)
         _pos("contact_edge_radius", self.contact_edge_radius, allow_zero=True)
@@ -226,9 +237,10 @@ class TissueConfig:
                 raise ValueError("fracture needs uniform tissue rows along the cut path "
                                  f"(tissue_growth = 1), got tissue_growth={self.tissue_growth!r}")
             bound = self.tissue_thickness / ROWS_MIN
-            if self.h_cut * self.depth_ratio > bound * (1.0 + 1e-9):
+            if self.h_cut * self.surface_depth_ratio > bound * (1.0 + 1e-9):
                 raise ValueError(
-                    f"h_cut * depth_ratio = {self.h_cut * self.depth_ratio!r} m is too coarse for "
+                    f"h_cut * depth_ratio = {self.h_cut * self.surface_depth_ratio!r} m is too "
+                    "coarse for "
                     f"cutting: it must be <= tissue_thickness / {ROWS_MIN} = {bound!r} m (the cut "
                     f"must cross at least {ROWS_MIN} element rows for the cut depth, the bone "
                     "approach and the crack-front energy release rate to be resolved)")
@@ -240,6 +252,15 @@ class TissueConfig:
     def y_cut(self) -> float:
         """The cut path position, m."""
         return 0.5 * self.width if self.cut_y is None else float(self.cut_y)
+
+    @property
+    def surface_depth_ratio(self) -> float:
+        """Depth of the surface tissue rows over h_cut: ``depth_ratio``, or with an
+        ``interface_zone`` at most tissue_thickness / (ROWS_MIN h_cut) (and at least 1)."""
+        if self.interface_zone > 0.0:
+            return max(1.0, min(self.depth_ratio,
+                                self.tissue_thickness / (ROWS_MIN * self.h_cut)))
+        return self.depth_ratio
 
     @property
     def has_bone(self) -> bool:

@@ -8,7 +8,9 @@ Elements are bilinear quadrilaterals with nodes ordered counter-clockwise in the
 The mesh is a tensor product of two graded axes: in y a uniform band of size ``h_cut`` around the
 cut path ``y = cut_y``, growing geometrically (ratio ``growth``, capped at ``h_max``) towards the
 sides; in z uniform ``h_cut`` (times ``depth_ratio``) through the tissue (the cut path runs through
-the whole tissue depth) and growing from the interface down through the bone. It is
+the whole tissue depth), or graded toward the bone interface (``interface_zone``: rows of
+``h_cut`` over that depth above the bone, coarser toward the surface), and growing from the
+interface down through the bone. It is
 deterministic: the same arguments always give the same arrays.
 """
 
@@ -134,12 +136,26 @@ def band_axis(x0: float, x1: float, centre: float, half_band: float, h: float, h
 
 
 def layered_axis(tissue: float, bone: float, h: float, h_max: float, growth: float,
-                 depth_ratio: float = 1.0, tissue_growth: float = 1.0
-                 ) -> tuple[NDArray[np.float64], int]:
+                 depth_ratio: float = 1.0, tissue_growth: float = 1.0,
+                 interface_zone: float = 0.0) -> tuple[NDArray[np.float64], int]:
     """Depth grid (m) through the tissue (size ~h*depth_ratio at the surface, growing by
     ``tissue_growth`` with depth, 1 = uniform) and the bone (graded from the interface down).
-    Returns (zs, n_tissue_rows)."""
-    if tissue_growth == 1.0:
+    ``interface_zone`` > 0 (with uniform ``tissue_growth`` 1) grades the tissue toward the
+    bone instead: uniform rows of ~h over the last ``interface_zone`` above the interface, and
+    above that rows growing by ``growth`` toward the surface up to h*depth_ratio (a zone within
+    h/2 of the whole thickness takes it all). Returns (zs, n_tissue_rows)."""
+    if interface_zone > 0.0 and tissue_growth == 1.0:
+        zone = tissue if tissue - interface_zone < 0.5 * h else interface_zone
+        n_f = max(1, int(np.ceil(zone / h - 1e-9)))
+        sizes = np.full(n_f, zone / n_f)
+        if zone < tissue:  # rows above the zone, from its top up to the surface
+            up = graded_sizes(tissue - zone, min(h * growth, h * depth_ratio),
+                              max(h, h * depth_ratio), growth)
+            sizes = np.concatenate([up[::-1], sizes])
+        zt = np.concatenate([[0.0], np.cumsum(sizes)])
+        zt[-1] = tissue
+        n_t = zt.size - 1
+    elif tissue_growth == 1.0:
         n_t = max(1, int(np.ceil(tissue / (h * depth_ratio) - 1e-9)))
         zt = np.linspace(0.0, tissue, n_t + 1)
     else:

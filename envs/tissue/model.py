@@ -57,7 +57,8 @@ def build_mesh(cfg: TissueConfig) -> Mesh:
     """The graded tensor-product mesh of ``cfg`` (see :mod:`envs.tissue.mesh`)."""
     ys = band_axis(0.0, cfg.width, cfg.y_cut, cfg.band_halfwidth, cfg.h_cut, cfg.h_max, cfg.growth)
     zs, n_t = layered_axis(cfg.tissue_thickness, cfg.bone_thickness if cfg.has_bone else 0.0,
-                           cfg.h_cut, cfg.h_max, cfg.growth, cfg.depth_ratio, cfg.tissue_growth)
+                           cfg.h_cut, cfg.h_max, cfg.growth, cfg.surface_depth_ratio,
+                           cfg.tissue_growth, cfg.interface_zone)
     return structured_mesh(ys, zs, n_t)
 
 
@@ -483,8 +484,9 @@ class TissueModel:
         else:
             fac.band = None
         # a cut uses the control step, dt = 0 (releases), the two parts of the step that
-        # crosses the bone surface and the halves of retried steps: keep them all
-        if len(self._factors) >= 8:
+        # crosses the bone surface and the halves of retried steps (with front_split also
+        # the quarters of the step and its substeps): keep them all
+        if len(self._factors) >= (14 if self.config.front_split else 8):
             self._factors.pop(next(iter(self._factors)))
         self._factors[key] = fac
         return fac
@@ -732,8 +734,34 @@ class TissueModel:
             n_sub = int(min(cfg.max_substeps,
                             max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
         if n_sub == 1:
+            if cfg.front_split and prescribed is None:
+                return self._advance_front(dt, pn, vx)
             return self._advance_retry(dt, pn, vx, prescribed, 0)
         return self._split(dt, pn, vx, prescribed, n_sub, 0)
+
+    def _advance_front(self, dt: float, pose: NDArray[np.float64] | None, vx: float
+                       ) -> StepResult:
+        """:meth:`_advance_retry` of a (sub)step without prescribed values, split in two where
+        its edge reaches the cut front (``config.front_split``): at the first quarter of the
+        step past the front's node (where it is now), so that its release comes at most a
+        quarter step after the edge reached it, not up to a step later (the force would
+        otherwise follow where the steps fall between the element rows). The parts' steps
+        are quarters of dt: their factors are cached like the step's own."""
+        if pose is not None and self.fracture is not None and self._pinned.size:
+            j = int(self._pinned.argmax())
+            if self._pinned[j] and j > 0:
+                z0, z1 = float(self._blade[1]), float(pose[1])
+                zf = self._row_z[j] + float(self._ip.u[2 * self._plane[j] + 1])
+                zs = zf + 0.02 * (self._row_z[j + 1] - self._row_z[j])  # (touching it)
+                if z0 < zs < z1:
+                    q = math.ceil(4.0 * (zs - z0) / (z1 - z0)) / 4.0
+                    if q < 1.0:
+                        mid = self._blade[:2] + q * (pose - self._blade[:2])
+                        first = self._advance_retry(dt * q, mid, vx, None, 0)
+                        rest = self._advance_retry(dt * (1.0 - q), pose, vx, None, 0)
+                        return replace(rest, iterations=first.iterations + rest.iterations,
+                                       released=first.released + rest.released)
+        return self._advance_retry(dt, pose, vx, None, 0)
 
     def _checked_pose(self, pose) -> NDArray[np.float64]:
         """The blade pose (y, z) m as a (2,) array; ValueError unless two finite numbers (and,
@@ -778,8 +806,14 @@ class TissueModel:
             p_start = full[p_idx]
         res = None
         iters = released = 0
+        front = depth == 0 and p_idx is None and self.config.front_split
         for k in range(1, n_sub + 1):
             s = k / n_sub
+            if front:
+                res = self._advance_front(dt / n_sub, start + s * (end - start), vx)
+                iters += res.iterations
+                released += res.released
+                continue
             presc = None if p_idx is None else (p_idx, p_start + s * (p_end - p_start))
             res = self._advance_retry(dt / n_sub, start + s * (end - start), vx, presc, depth)
             iters += res.iterations
@@ -886,6 +920,13 @@ class TissueModel:
             iters += res.iterations
         if cut_through:
             G[:] = 0.0
+            # the plane is released down to the interface (its last node is a row above it):
+            # the cut depth follows the edge from there to the interface, continuously, instead
+            # of jumping there with the last release (what is left is the process zone's)
+            edge = min(float(self._blade[1]), self.config.tissue_thickness)
+            if edge > self._split_depth:
+                self._split_depth = edge
+                res.cut_depth = self.cut_depth
         if not released:  # (res is this step's own, not yet handed out: fill it in place)
             res.energy_release_rate[:] = G
             return res
@@ -1236,13 +1277,12 @@ class TissueModel:
     def cut_depth(self) -> float:
         """Depth of the cut below the original surface, m: where the edge process zone has
         separated the tissue, or deeper where the crack ran ahead of the edge (0 without cutting
-        or before initiation, tissue_thickness once cut through)."""
+        or before initiation); once the cut plane is released down to the interface, the edge
+        depth, up to tissue_thickness (reached with the edge)."""
         if not self._plane.size:
             return 0.0
-        # the pinned nodes are always the plane's deepest ones (releases go front first, a
-        # precut from the surface down; tests check it), so the last is pinned until cut through
-        if not self._pinned[-1]:
-            return float(self.config.tissue_thickness)
+        # (once the plane is released to the interface, _propagate moves _split_depth with
+        # the edge, so the depth stays continuous and reaches tissue_thickness with the edge)
         return float(max(self._pz[0], self._split_depth))
 
     @property
