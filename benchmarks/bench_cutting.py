@@ -7,7 +7,11 @@ thread counts set to 1 below), steps per second, and the error of its pressing-f
 against the reference (the finest mesh at the smallest step, run in the same invocation):
 RMS and peak of F_n - F_n,ref over the tissue phase, relative to the RMS / peak of F_n,ref (the
 reference is interpolated to the preset's depths), the error of the mean force over the cut,
-and the error of the bone-contact time; the contact Newton iterations of the timed cut (its
+and the error of the bone-contact time; the bone-approach signal errors of
+benchmarks/study_approach_signal.py against the same reference (this one cut: the pressing force
+binned by the remaining thickness in 0.25 mm bins from 2.5 mm to 0, the largest error of the
+approach rise over a bin below 1.5 mm, N, and the largest relative error of a bin's mean force);
+the contact Newton iterations of the timed cut (its
 releases included) are a deterministic measure of the solver's work, unlike the times.
 
 (Steps are split internally so that the blade travels at most half an element per substep:
@@ -36,6 +40,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from envs.tissue import TissueConfig, TissueModel  # noqa: E402
 from envs.tissue.presets import FIDELITIES, cutting_config  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from study_approach_signal import compare as signal_errors  # noqa: E402
 
 SPEED = 0.01
 FLOORS = {"default": (500, 0.05), "fast": (2000, 0.15)}  # the issue's: steps/s, RMS error
@@ -68,7 +75,7 @@ def full_cut_steps(model: TissueModel, dt: float) -> dict:
     model.step(dt, (cfg.y_cut, -2e-5 - SPEED * dt), (0.0, 0.0, SPEED))  # factorization
     z0, z_end = -2e-5, cfg.tissue_thickness + 2e-5
     n = int(math.ceil((z_end - z0) / (SPEED * dt)))
-    depth, Fn, bone, wall = [], [], [], []
+    depth, Fn, bone, wall, cut = [], [], [], [], []
     iterations = 0
     for k in range(1, n + 1):
         z = min(z0 + SPEED * dt * k, z_end)
@@ -78,9 +85,11 @@ def full_cut_steps(model: TissueModel, dt: float) -> dict:
         depth.append(z)
         Fn.append(-r.force[2])
         bone.append(r.bone_contact)
+        cut.append(r.cut_depth)
         iterations += r.iterations
     e = model.energies
     return dict(depth=np.array(depth), Fn=np.array(Fn), bone=np.array(bone), wall=np.array(wall),
+                cut_history=np.array(cut), dt=dt,
                 t_bone=model.bone_contact_time, nodes=model.n_nodes, tt=cfg.tissue_thickness,
                 balance=e.balance_error / e.external_work, timing=dict(model.timing),
                 cut=model.cut_depth, snaps=model.snap_events, deferred=model.deferred_releases,
@@ -94,7 +103,14 @@ def errors(run: dict, ref: dict) -> dict:
     d = run["Fn"][tissue] - F_ref
     mean_run = np.trapezoid(run["Fn"][tissue], run["depth"][tissue])
     mean_ref = np.trapezoid(F_ref, run["depth"][tissue])
-    return dict(rms=math.sqrt(np.mean(d ** 2)) / math.sqrt(np.mean(F_ref ** 2)),
+    # the bone-approach signal (benchmarks/study_approach_signal.py): F_n binned by the
+    # remaining thickness (0.25 mm bins, 2.5 mm to 0); the approach rise is the bin mean
+    # less the mean over 1.5-2.5 mm remaining, its error the largest in the bins below 1.5 mm
+    sig = [dict(failed=False, z=r["depth"], F=r["Fn"], bone=r["bone"], cut=r["cut_history"],
+                tt=r["tt"], dt=r["dt"]) for r in (run, ref)]
+    s = signal_errors(*sig)
+    return dict(rise=s["rise"], binned=s["mean"],
+                rms=math.sqrt(np.mean(d ** 2)) / math.sqrt(np.mean(F_ref ** 2)),
                 peak=np.max(np.abs(d)) / np.max(np.abs(F_ref)),
                 mean=abs(mean_run / mean_ref - 1.0),
                 t_bone=abs(run["t_bone"] - ref["t_bone"]))
@@ -117,9 +133,10 @@ def main(argv=None) -> int:
           f"{100 * ref['balance']:.2f}%, {ref['snaps']} snaps, {ref['deferred']} deferred releases",
           flush=True)
     print("| preset | h_cut (mm) | dt (ms) | nodes | ms/step (mean) | ms/step (median) | steps/s | "
-          "s per full cut | RMS err F_n | peak err F_n | mean-force err | bone time err (ms) | "
-          "energy balance | Newton iterations |")
-    print("|" + "---|" * 14)
+          "s per full cut | RMS err F_n | approach rise err (N) | binned mean err | "
+          "peak err F_n | mean-force err | bone time err (ms) | energy balance | "
+          "Newton iterations |")
+    print("|" + "---|" * 16)
     results = {}
     for name, fid in FIDELITIES.items():
         cfg = cutting_config(name)
@@ -128,7 +145,8 @@ def main(argv=None) -> int:
         w = run["wall"]
         print(f"| {name} | {cfg.h_cut * 1e3:g} | {fid.dt * 1e3:g} | {run['nodes']} | "
               f"{1e3 * w.mean():.2f} | {1e3 * np.median(w):.2f} | {1.0 / w.mean():.0f} | "
-              f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {100 * err['peak']:.1f}% | "
+              f"{w.sum():.2f} | {100 * err['rms']:.1f}% | {err['rise']:.3f} | "
+              f"{100 * err['binned']:.1f}% | {100 * err['peak']:.1f}% | "
               f"{100 * err['mean']:.1f}% | {1e3 * err['t_bone']:.1f} | "
               f"{100 * run['balance']:.2f}% | {run['iterations']} |", flush=True)
         results[name] = (1.0 / w.mean(), err["rms"])

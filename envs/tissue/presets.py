@@ -18,7 +18,8 @@ from numbers import Real
 
 from envs.tissue.config import ROWS_MIN, BladeConfig, FractureConfig, TissueConfig
 
-__all__ = ["Fidelity", "FIDELITIES", "ROWS_MIN", "preset_h_cut", "cutting_config", "CUTTING_BLADE"]
+__all__ = ["Fidelity", "FIDELITIES", "ROWS_MIN", "TRAIN_MESH", "preset_h_cut", "cutting_config",
+           "CUTTING_BLADE"]
 
 CUTTING_BLADE = BladeConfig(kind="wedge", angle_deg=30.0, edge_radius=25e-6, thickness=0.3e-3,
                             mu=0.3)
@@ -33,17 +34,28 @@ class Fidelity:
 
     ``h_cut`` is the size for tissue at least ``ROWS_MIN * h_cut`` thick; a thinner tissue gets
     h = thickness / ROWS_MIN (:func:`preset_h_cut`), the coarsest mesh the cutting model
-    accepts."""
+    accepts. ``mesh``: further TissueConfig fields of the preset (as (name, value) pairs), e.g.
+    the rows graded toward the bone of `train`."""
 
     name: str
     h_cut: float
     dt: float
     description: str
+    mesh: tuple[tuple[str, object], ...] = ()
 
+
+#: the `train` preset's mesh: 0.25 mm elements over the last 3 mm above the bone (the approach
+#: signal, docs/cutting.md section 6a), rows growing by 1.3 up to 0.325 mm toward the surface,
+#: and each step's release split at the cut front (TissueConfig.front_split)
+TRAIN_MESH = (("depth_ratio", 1.3), ("interface_zone", 3.0e-3), ("front_split", True))
 
 FIDELITIES = {
     "fast": Fidelity("fast", 0.625e-3, 0.01,
                      "8 rows through 5 mm of tissue (8 rows through thinner); for RL training"),
+    "train": Fidelity("train", 0.25e-3, 0.01,
+                      "0.25 mm rows over the last 3 mm above the bone, up to 0.325 mm above "
+                      "(19 rows through 5 mm), releases split at the front: the bone-approach "
+                      "signal of `accurate` (docs/cutting.md section 6a)", TRAIN_MESH),
     "default": Fidelity("default", 0.25e-3, 0.01, "20 rows through 5 mm of tissue"),
     "accurate": Fidelity("accurate", 0.125e-3, 0.005, "40 rows through 5 mm; reference runs"),
 }
@@ -55,7 +67,12 @@ def preset_h_cut(fidelity: str, tissue_thickness: float, depth_ratio: float = 1.
     rows at the surface are ``depth_ratio`` times h_cut deep)."""
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
-    return min(FIDELITIES[fidelity].h_cut, tissue_thickness / (ROWS_MIN * depth_ratio))
+    fid = FIDELITIES[fidelity]
+    if dict(fid.mesh).get("interface_zone", 0.0) > 0.0:
+        # rows graded toward the bone: the mesh caps the surface rows at thickness / ROWS_MIN
+        # itself (TissueConfig.surface_depth_ratio), so only h_cut needs the bound
+        depth_ratio = 1.0
+    return min(fid.h_cut, tissue_thickness / (ROWS_MIN * depth_ratio))
 
 
 def cutting_config(fidelity: str = "default", **overrides) -> TissueConfig:
@@ -74,6 +91,7 @@ def cutting_config(fidelity: str = "default", **overrides) -> TissueConfig:
         raise ValueError(f"unknown TissueConfig field(s) in overrides: {unknown}")
     kw = dict(h_cut=FIDELITIES[fidelity].h_cut, blade=CUTTING_BLADE, fracture=FractureConfig(),
               band_halfwidth=1.0e-3, contact_max_iter=40)
+    kw.update(FIDELITIES[fidelity].mesh)
     kw.update(overrides)
     if "h_cut" not in overrides:
         thickness = kw.get("tissue_thickness", _DEFAULTS.tissue_thickness)
