@@ -65,6 +65,9 @@ from envs.tissue.mesh import BONE, boundary_edges
 __all__ = ["R_WORLD", "DEFAULT_XML", "BladeScene", "CoupledBladeTissue", "CouplingStep",
            "Health", "project_to_world", "world_to_project"]
 
+#: the MuJoCo state a period is re-run from (everything mj_step reads)
+_START_SIG = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
 #: MuJoCo's disable flag of the sensor stage (set around the coupling's substeps)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -584,9 +587,11 @@ class CoupledBladeTissue:
         for i, (kp, kv, f) in enumerate(zip(sc.servo_kp, sc.servo_kv, sc._force_limit)):
             self._servo[2 + i] = kp / kv
             self._servo[4 + i] = f / kp if kp > 0.0 else 0.0
-        #: bone contact law of the FE model probed ahead of a possible touch: (k_b N/m, z_c m)
-        #: per probe sequence (diagnostics), and the number of FE probe steps it took
+        #: diagnostics: FE probe steps of the bone contact law (_probe_touch) and the periods
+        #: re-run on it
         self.touch_probes = 0
+        self.touch_reruns = 0
+        self._start = np.zeros(mujoco.mj_stateSize(self.scene.model, _START_SIG))
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -705,9 +710,14 @@ class CoupledBladeTissue:
         h = sc.timestep
         v0 = d.qvel.tolist()
         v0z, v0x = -v0[dz_], v0[dx_]
-        if (self.implicit and self.config.has_bone and not self._bone_n
-                and math.isfinite(v0z) and math.isfinite(v0x)):
-            self._probe_touch(v_z, v0x)
+        # off the bone, the period may end on it: keep its start, to re-run it on the FE
+        # model's own contact law if it does (_probe_touch)
+        first_touch = (self.implicit and self.config.has_bone and not self._bone_n
+                       and math.isfinite(self._z_c) and math.isfinite(v0z)
+                       and math.isfinite(v0x))
+        if first_touch:
+            mujoco.mj_getState(m, d, self._start, _START_SIG)
+            refs = (float(self._servo[6]), float(self._servo[7]))
         Fb = self._F_bone.tolist() if self.implicit else [0.0, 0.0, 0.0]
         F = self._F.tolist()
         Fx0, Fy0, Fz0 = F[0] - Fb[0], F[1] - Fb[1], F[2] - Fb[2]
@@ -734,14 +744,24 @@ class CoupledBladeTissue:
         servo[0] = -min(max(v_z, -vlz), vlz)  # (world slide sign; the servo's command range)
         servo[1] = min(max(v_x, -vlx), vlx)
         try:
-            n_done, redos, status = linearised_substeps(
-                *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
-                d.xfrc_applied[bid], m.dof_damping, sc._warn_number, sc._warn_seen, qz, qx, dz_,
-                dx_, Fx0, Fy0, Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa, self._M, sc._arm,
-                self._state, STATE_SIG, TIME_SIG, rec, d.ctrl, sc._az, sc._ax, servo)
+            for attempt in range(2):
+                n_done, redos, status = linearised_substeps(
+                    *MUJOCO_C, m._address, d._address, self.frame_skip, h, d.qpos, d.qvel,
+                    d.xfrc_applied[bid], m.dof_damping, sc._warn_number, sc._warn_seen, qz, qx,
+                    dz_, dx_, Fx0, Fy0, Fz0, kx, kz, xn, zn, zc, kb, fric, kt, cap, xa,
+                    self._M, sc._arm, self._state, STATE_SIG, TIME_SIG, rec, d.ctrl, sc._az,
+                    sc._ax, servo)
+                self.contact_redos += redos
+                if not (attempt == 0 and first_touch and status == 0 and rec[:n_done, 7].any()):
+                    break
+                # the blade reached the bone: the period again, on the FE model's law
+                mujoco.mj_setState(m, d, self._start, _START_SIG)
+                servo[6], servo[7] = refs
+                self._probe_touch(v0x)
+                zc, kb = float(self._z_c), float(self._k_b)
+                self.touch_reruns += 1
         finally:
             opt.disableflags = flags
-        self.contact_redos += redos
         if self.record_substeps:
             self.substeps += [(*r[:7], bool(r[7]), r[8]) for r in rec[:n_done].tolist()]
         self._period_stats = self._substep_stats(rec[:n_done], Fy0, v0z, v0x)
@@ -840,28 +860,20 @@ class CoupledBladeTissue:
             return self._ft_static(), touched, 0.0
         return ft, touched, peak
 
-    def _probe_touch(self, v_z: float, v_x: float) -> None:
-        """The FE model's own bone contact law ahead of a touch, so that the substeps stop the
-        blade with the stiffness the FE model has, from the first touch on.
+    def _probe_touch(self, v_x: float) -> None:
+        """The FE model's own bone contact law, for a period whose substeps reached the bone
+        from off it: FE steps of the period are taken from a snapshot (each undone) to z_g + d
+        for d = 0.25, 0.5, ... um below the geometric contact depth z_g (x4 while there is no
+        contact) until two poses are in bone contact; the secant through them gives k_b and
+        the depth z_c where the FE contact force starts (no contact within 0.25 mm: no bone
+        under the blade, z_c = inf). ``v_x``: the slicing velocity, m/s.
 
-        When the blade, off the bone, could reach the geometric contact depth z_g within this
-        period (at 1.5x the larger of its speed and the command, plus the drive's reference
-        lead), FE steps of the period are taken from a snapshot (and undone) to z_g + d for d
-        = 0.25, 0.5, ... um until two poses are in bone contact; the secant through them gives
-        k_b and the depth z_c where the FE contact force starts. The a-priori bound
-        ``k_bone_prior`` (the node penalty without the bone's compliance, ~300x the FE's law)
-        stopped the blade within ~1 nm of z_g with tens of newtons that the FE model, at that
-        pose, did not have (0-0.1 N)."""
+        The a-priori bound ``k_bone_prior`` (the node penalty without the bone's compliance,
+        ~300x the FE's law) stopped the blade within ~1 nm of z_g with tens of newtons that
+        the FE model, at that pose, did not have (0-0.1 N)."""
         zg = float(self._z_c)
-        if not math.isfinite(zg):
-            return
-        sc = self.scene
         T = self._T
         z_n = float(self._q_n[1])
-        lead = abs(float(self._servo[6] - sc.data.qpos[sc._qz]))
-        reach = 1.5 * T * max(abs(float(-sc.data.qvel[sc._dz])), abs(v_z)) + lead + 1e-6
-        if zg - z_n > reach:
-            return
         fe = self.fe
         snap = fe.snapshot()
         retries, nsub = self.fe_retries, self._last_nsub
@@ -886,6 +898,7 @@ class CoupledBladeTissue:
         finally:
             self.fe_retries, self._last_nsub = retries, nsub
         if not found:
+            self._z_c = math.inf
             return
         (z2, f2) = found[-1]
         k = (f2 - found[0][1]) / (z2 - found[0][0]) if len(found) == 2 else 0.0
