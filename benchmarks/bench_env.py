@@ -50,6 +50,8 @@ from envs.tissue import TissueModel  # noqa: E402
 
 #: the issue's floors, env steps per second
 FLOORS = {"default": 500.0, "fast": 2000.0}
+#: the presets benchmarked (the training preset of the configs and its candidates)
+FIDELITIES = ("default", "train", "fast")
 #: steps taken before each row is timed (see measure)
 WARMUP_STEPS = 1000
 
@@ -154,7 +156,7 @@ def run(seconds: float) -> list[dict]:
     ref.update(env="HalfCheetah-v5", policy="random")
     timers = _Timers()
     rows = []
-    for fidelity in ("default", "fast"):
+    for fidelity in FIDELITIES:
         for policy in ("random", "oracle"):
             env = gym.make("BladeCut-v0", fidelity=fidelity)
             if policy == "random":
@@ -245,7 +247,7 @@ def main(argv=None) -> int:
     print(table(run(seconds)))
     if args.ppo_steps > 0:
         print(f"\n# PPO end to end ({args.ppo_steps} env steps timed, settings: PPO_KWARGS)")
-        print(ppo_table(args.ppo_steps, ("default", "fast")))
+        print(ppo_table(args.ppo_steps, FIDELITIES))
     return 0
 
 
