@@ -45,8 +45,10 @@ bound. Once unhealthy, :attr:`CoupledBladeTissue.healthy` stays False until ``re
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -64,6 +66,13 @@ from envs.tissue.mesh import BONE, boundary_edges
 
 __all__ = ["R_WORLD", "DEFAULT_XML", "BladeScene", "CoupledBladeTissue", "CouplingStep",
            "Health", "project_to_world", "world_to_project"]
+
+#: compiled scenes by everything but the tissue thickness (BladeScene.__init__), with the
+#: attributes _edit_spec sets; least recently used first
+_COMPILED_SCENES: OrderedDict = OrderedDict()
+_COMPILED_SCENES_SIZE = 8
+_SPEC_ATTRIBUTES = ("servo_kp", "blade_height", "y_pose", "_blade_verts", "_blade_r",
+                    "blade_outline")
 
 #: the MuJoCo state a period is re-run from (everything mj_step reads)
 _START_SIG = int(mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -193,10 +202,33 @@ class BladeScene:
             raise ValueError(f"xml must be an existing MJCF file, got {str(path)!r}")
         self.config = config
         h = _pos_float("timestep", timestep, allow_none=True)
-        spec = mujoco.MjSpec.from_file(str(path))
-        self._edit_spec(spec, h, bool(gravity_compensation), force_limit, kv, kp)
-        self.model: mujoco.MjModel = spec.compile()
+        gravcomp = bool(gravity_compensation)
+        # the compiled scene depends on the tissue thickness only through what _place_blocks
+        # writes: a model compiled for another thickness is copied (0.7 ms) instead of
+        # compiling a new one (9 ms, a quarter of a randomized reset)
+        key = (str(path.resolve()), path.stat().st_mtime_ns, h, gravcomp,
+               *(None if v is None else tuple(_finite_scalars(n, v, 2))
+                 for n, v in (("force_limit", force_limit), ("kv", kv), ("kp", kp))),
+               config.blade, config.length_x, config.width, config.bone_thickness,
+               config.foundation, config.y_cut if config.initial_pose is None
+               else float(config.initial_pose[0]))
+        cached = _COMPILED_SCENES.get(key)
+        if cached is None:
+            spec = mujoco.MjSpec.from_file(str(path))
+            self._edit_spec(spec, h, gravcomp, force_limit, kv, kp)
+            model = spec.compile()
+            _COMPILED_SCENES[key] = (copy.copy(model),
+                                     {k: self.__dict__[k] for k in _SPEC_ATTRIBUTES})
+            while len(_COMPILED_SCENES) > _COMPILED_SCENES_SIZE:
+                _COMPILED_SCENES.popitem(last=False)
+        else:
+            _COMPILED_SCENES.move_to_end(key)
+            model = copy.copy(cached[0])
+            self.__dict__.update(cached[1])
+        self.model: mujoco.MjModel = model
+        self._place_blocks()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
+        mujoco.mj_setConst(self.model, self.data)  # (constants of the placed mount)
         m = self.model
         self._jz = m.joint("slide_z").id
         self._jx = m.joint("slide_x").id
@@ -272,7 +304,6 @@ class BladeScene:
         self.servo_kp = (kp_zx[0], kp_zx[1])
         self.blade_height = H
         self.y_pose = float(cfg.initial_pose[0]) if cfg.initial_pose is not None else cfg.y_cut
-        self.surface_height = cfg.tissue_thickness + (cfg.bone_thickness if cfg.has_bone else 0.0)
         # -- blade mesh: the FE cross-section (local y, z down) extruded along x
         verts, r = blade_core(b.kind, b.angle_deg, b.edge_radius, b.thickness, b.width,
                               b.corner_radius)
@@ -295,26 +326,22 @@ class BladeScene:
         cx.pos = [0.0, 0.0, H + cx.size[2]]
         mz = spec.geom("mount_z_vis")
         mz.pos = [0.0, 0.0, H + 2.0 * cx.size[2] + mz.size[2]]
-        # -- mount: slide_z = 0 <=> the edge on the undeformed surface
-        spec.body("mount_z").pos = [0.0, 0.0, self.surface_height]
-        # -- tissue and bone blocks (visual only); block x extent: 4 blade lengths of travel
+        # -- tissue and bone blocks (visual only); block x extent: 4 blade lengths of travel;
+        # the mount height, the tissue block's depth and the camera height: _place_blocks
         Lx = 4.0 * L
         yc_world = -(0.5 * cfg.width - self.y_pose)
         tis = spec.geom("tissue")
-        tis.size = [0.5 * Lx, 0.5 * cfg.width, 0.5 * cfg.tissue_thickness]
-        tis.pos = [0.0, yc_world, self.surface_height - 0.5 * cfg.tissue_thickness]
+        tis.size = [0.5 * Lx, 0.5 * cfg.width, tis.size[2]]
+        tis.pos = [0.0, yc_world, tis.pos[2]]
         bone = spec.geom("bone")
         tb = cfg.bone_thickness if (cfg.has_bone or cfg.bone_thickness > 0) else 0.0
         if tb <= 0.0:  # rigid foundation with no thickness given: a thin visual plate
             tb = 1e-3
         bone.size = [0.5 * Lx, 0.5 * cfg.width, 0.5 * tb]
-        base_top = self.surface_height - cfg.tissue_thickness
+        base_top = cfg.bone_thickness if cfg.has_bone else 0.0  # the tissue's underside
         bone.pos = [0.0, yc_world, base_top - 0.5 * tb]
         if not cfg.has_bone:
             bone.rgba = [0.5, 0.5, 0.55, 1.0]  # rigid base, not bone
-        # -- the cross-section camera looks at the surface
-        cam = spec.camera("section")
-        cam.pos = [cam.pos[0], 0.0, self.surface_height + 0.004]
         # -- options
         if h is not None:
             spec.option.timestep = h
@@ -335,6 +362,21 @@ class BladeScene:
                 a = spec.actuator(name)
                 a.gainprm[0] = g
                 a.biasprm[2] = -g
+
+    def _place_blocks(self) -> None:
+        """What depends on the tissue thickness, written to the compiled model: the mount
+        (slide_z = 0 puts the edge on the undeformed surface, world z = ``surface_height``),
+        the tissue block's depth (with its bounding sphere and box) and the section camera's
+        height (4 mm above the surface)."""
+        cfg, m = self.config, self.model
+        self.surface_height = cfg.tissue_thickness + (cfg.bone_thickness if cfg.has_bone else 0.0)
+        m.body_pos[m.body("mount_z").id, 2] = self.surface_height
+        g = m.geom("tissue").id
+        m.geom_size[g, 2] = 0.5 * cfg.tissue_thickness
+        m.geom_pos[g, 2] = self.surface_height - 0.5 * cfg.tissue_thickness
+        m.geom_rbound[g] = float(np.linalg.norm(m.geom_size[g]))
+        m.geom_aabb[g, 3:] = m.geom_size[g]
+        m.cam_pos[m.camera("section").id, 2] = self.surface_height + 0.004
 
     # ------------------------------------------------------------------ state
     @property

@@ -37,6 +37,33 @@ def _slot_to_bone(c: CoupledBladeTissue, half_width: float = 0.6e-3) -> None:
 
 
 # ----------------------------------------------------------------------------- scene
+def test_scene_from_another_thickness_equals_a_fresh_compile():
+    """BladeScene reuses a model compiled for another tissue thickness (a copy, with the mount,
+    the tissue block and the camera placed for this one): every array of the MjModel must equal
+    a fresh compile's, bit for bit, and so must a loaded trajectory."""
+    from envs import blade_mujoco
+
+    a, b = TissueConfig(tissue_thickness=4e-3), TissueConfig(tissue_thickness=6.5e-3)
+    blade_mujoco._COMPILED_SCENES.clear()
+    fresh = BladeScene(b)
+    blade_mujoco._COMPILED_SCENES.clear()
+    BladeScene(a)
+    reused = BladeScene(b)
+    assert len(blade_mujoco._COMPILED_SCENES) == 1
+    for name in dir(fresh.model):
+        x = getattr(fresh.model, name, None)
+        if isinstance(x, np.ndarray) and not name.startswith("_"):
+            np.testing.assert_array_equal(getattr(reused.model, name), x, err_msg=name)
+    assert reused.surface_height == fresh.surface_height == b.tissue_thickness + b.bone_thickness
+    for sc in (fresh, reused):
+        sc.set_command(0.01, -0.02)
+        for _ in range(30):
+            sc.apply_cut_load([0.5, 0.1, -3.0])
+            sc.mj_step()
+    np.testing.assert_array_equal(reused.data.qpos, fresh.data.qpos)
+    np.testing.assert_array_equal(reused.edge_world, fresh.edge_world)
+
+
 def test_frames_rotation_is_proper():
     assert np.linalg.det(R_WORLD) == pytest.approx(1.0)
     v = np.array([[1.0, 2.0, 3.0]])
