@@ -32,7 +32,8 @@ from training.scenarios import scenario_set  # noqa: E402
 GRIDS = {
     "threshold": (ForceThresholdPolicy, {"rise": [1.5, 3.0, 6.0, 15.0]}),
     "two_phase": (TwoPhasePolicy, {"slow_speed": [0.05, 0.1, 0.2], "rise": [0.75, 1.5, 3.0]}),
-    "slope": (SlopePolicy, {"slope": [0.8e3, 1.0e3, 1.2e3, 1.5e3, 2e3], "speed": [0.1, 0.2]}),
+    "slope": (SlopePolicy, {"slope": [0.8e3, 1.0e3, 1.2e3, 1.5e3], "speed": [0.1, 0.2],
+                            "safe_depth": [0.0, 2e-3]}),
 }
 
 

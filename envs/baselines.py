@@ -9,8 +9,9 @@
   tissue, so contact with it shows as a sharp rise of the pressing force).
 * :class:`TwoPhasePolicy`: full speed down to a safe encoder depth (below the thinnest tissue
   of the randomization), then slow, withdrawing on a force rise.
-* :class:`SlopePolicy`: a slow press that withdraws when the force's slope against depth (the
-  stiffening of the thinning layer above the bone) exceeds a threshold.
+* :class:`SlopePolicy`: full speed to a safe encoder depth, then a slow press that withdraws
+  when the force's slope against depth (the stiffening of the thinning layer above the bone)
+  exceeds a threshold.
 * :class:`OraclePolicy`: knows the true tissue thickness and blade depth (privileged, read from
   the environment): presses to ``stop_margin`` above the bone, then withdraws. An upper bound,
   not a deployable controller.
@@ -139,27 +140,40 @@ class TwoPhasePolicy(ForceThresholdPolicy):
 
 
 class SlopePolicy(_ScriptedPolicy):
-    """Press at ``speed`` (fraction of the maximum pressing speed) and withdraw when the slope
-    of the pressing force against the encoder depth, fitted by least squares over the last
-    ``window`` (m) of travel, exceeds ``slope`` (N/m), once the encoder depth since contact
-    exceeds ``arm_depth`` + ``window`` (past the cut initiation).
+    """Full ``fast_speed`` down to the encoder depth ``safe_depth`` (m since the first
+    contact), then ``speed`` (fractions of the maximum pressing speed), withdrawing when the
+    slope of the pressing force against the encoder depth, fitted by least squares over the
+    last ``window`` (m) of the slow travel, exceeds ``slope`` (N/m); the fit starts once the
+    depth exceeds max(``arm_depth``, ``safe_depth``) + ``window`` (past the cut initiation and
+    the change of speed).
 
     The remaining layer stiffens as it thins: the converged model's slope is about 0.25 N/mm
     with more than 1.5 mm left, 0.5-0.7 N/mm at 1.5-0.5 mm and 2-4 N/mm below 0.5 mm
     (docs/cutting.md). Defaults ``speed`` 0.1 (2 mm/s), ``window`` 0.3 mm, ``slope`` 1.0 N/mm
-    (1e3 N/m), ``arm_depth`` 0.5 mm, chosen on the validation scenarios
-    (docs/environment.md, "Baselines"). The fit needs more than the observation's force
+    (1e3 N/m), ``arm_depth`` 0.5 mm, ``safe_depth`` 2 mm at ``fast_speed`` 1 (the thinnest
+    tissue of the default randomization is 3 mm, and the slope rises over the last 1.5 mm),
+    chosen on the validation scenarios (docs/environment.md, "Baselines"); ``safe_depth`` 0
+    presses at ``speed`` from the start. The fit needs more than the observation's force
     history, so this policy keeps (depth, force) per environment of a batch; a new episode is
     recognised by its first observation (no contact, zero previous action)."""
 
     def __init__(self, env, slope: float = 1.0e3, window: float = 0.3e-3,
-                 arm_depth: float = 0.5e-3, speed: float = 0.1):
+                 arm_depth: float = 0.5e-3, speed: float = 0.1, safe_depth: float = 2e-3,
+                 fast_speed: float = 1.0):
         super().__init__(env, speed)
         self.slope = in_range("slope", slope, 0.0, np.inf)
         self.window = in_range("window", window, 0.0, np.inf)
         self.arm_depth = in_range("arm_depth", arm_depth, 0.0, np.inf, low_open=False)
+        self.safe_depth = in_range("safe_depth", safe_depth, 0.0, np.inf, low_open=False)
+        self.fast_speed = in_range("fast_speed", fast_speed, 0.0, 1.0, high_open=False)
         self._tracks: dict[int, list[tuple[float, float]]] = {}
         self._row = 0
+
+    def _action(self, obs):
+        a = super()._action(obs)
+        if a[0] > 0.0 and self._value(obs, "depth")[0] < self.safe_depth:
+            a[0] = self.fast_speed
+        return a
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float64)
@@ -180,7 +194,7 @@ class SlopePolicy(_ScriptedPolicy):
         if fresh:
             track.clear()
         track.append((depth, abs(float(self._value(obs, "force")[0]))))
-        if depth < self.arm_depth + self.window:
+        if depth < max(self.arm_depth, self.safe_depth) + self.window:
             return False
         while track and track[0][0] < depth - self.window:
             track.pop(0)
