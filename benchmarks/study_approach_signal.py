@@ -22,6 +22,9 @@ case over the cases):
 
 Usage: python benchmarks/study_approach_signal.py [--presets fast,train,default]
        [--speeds 2,10,20] [--random 3] [--seed 0]
+(a preset may carry TissueConfig overrides, ``name:field=value[:field=value]``, e.g.
+``fast:gradual_release=True`` or ``train:gradual_release=False:front_split=True``, the
+`train` of before the gradual release; it runs at the preset's step)
 (the default run: nominal tissue at 2, 10 and 20 mm/s plus 3 randomized tissues at 10 mm/s;
 `--all-speeds` runs the randomized tissues at every speed).
 """
@@ -34,6 +37,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import ast  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -176,8 +180,14 @@ def cases(speeds, n_random: int, seed: int, all_speeds: bool) -> list[tuple[str,
 
 
 def preset_spec(name: str):
-    """(config factory: tissue overrides -> TissueConfig, step s) of the preset ``name``."""
-    return (lambda **tis: cutting_config(name, **tis)), FIDELITIES[name].dt
+    """(config factory: tissue overrides -> TissueConfig, step s) of the preset ``name``, or
+    of ``preset:field=value[:field=value...]`` (TissueConfig overrides, Python literals)."""
+    base, *items = name.split(":")
+    over = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        over[key] = ast.literal_eval(value)
+    return (lambda **tis: cutting_config(base, **{**over, **tis})), FIDELITIES[base].dt
 
 
 def study(specs: dict, case_list, verbose: bool = True) -> dict:

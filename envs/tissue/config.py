@@ -140,6 +140,12 @@ class TissueConfig:
     ``front_split``: a cut's step (or substep) whose edge reaches the cut front's node is split
     at the first quarter of the step past it, so the release follows the edge within a quarter
     step instead of up to a step late (False, the default: releases after each step).
+    ``gradual_release``: the cut front's pin (below the surface node) is released gradually
+    instead of at once (docs/cutting.md section 6a): when a plane node becomes the front, its
+    pin is replaced by the pin's force, scaled down with the edge's depth as the uncut fraction
+    of the node's tributary part of the plane (from the middle of the row above it to the middle
+    of the row below), and the node is released when the edge has cut through it; the force on
+    the blade then does not jump with the element rows (False, the default: at once).
     ``initial_pose`` (y, z) of the blade at reset, m (None = above the cut path, 1 mm clear).
     ``fracture``: a :class:`FractureConfig` makes the tissue cuttable along y = ``cut_y`` (the
     mesh gets a tied zero-thickness cut plane there); None (default) = no cutting, no cut plane.
@@ -177,6 +183,7 @@ class TissueConfig:
     substep_travel: float = 0.5
     max_substeps: int = 200
     front_split: bool = False
+    gradual_release: bool = False
     initial_pose: tuple[float, float] | None = None
     fracture: FractureConfig | None = None
 

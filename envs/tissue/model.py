@@ -577,6 +577,10 @@ class TissueModel:
         # edge process zone: (cut depth m, F_n N/m, F_x N/m, elastic energy J/m)
         self._pz = np.zeros(4)
         self._split_depth = 0.0  # depth reached by releases ahead of the edge, m
+        # the gradual front release (config.gradual_release): the plane index of the node held
+        # by a force instead of its pin (-1: none), that force when it took over (N/m, the
+        # half's), the edge depth where its scaling down starts (m), the scale now (1 -> 0)
+        self._soft, self._soft_T0, self._soft_a, self._soft_s = -1, 0.0, 0.0, 1.0
         if not self._pinned.all():
             self._pinned[:] = True
             self._update_surface()
@@ -609,7 +613,8 @@ class TissueModel:
         scalars = {"time": self._time, "E": asdict(self.energies), "fo_prev": self._fo_prev,
                    "ap_quiet": self._ap_quiet, "any_prescribed": self._any_prescribed,
                    "bone_time": self._bone_time, "xi": self._xi,
-                   "split_depth": self._split_depth}
+                   "split_depth": self._split_depth,
+                   "soft": (self._soft, self._soft_T0, self._soft_a, self._soft_s)}
         return ModelState(arrays=arrays, scalars=copy.deepcopy(scalars), active=self._active.copy())
 
     def restore(self, state: ModelState) -> None:
@@ -617,9 +622,13 @@ class TissueModel:
         if not np.array_equal(state.active, self._active):
             self._active = state.active.copy()
             self._rebuild()
-        if not np.array_equal(state.arrays["pinned"], self._pinned):
+        soft = tuple(state.scalars.get("soft", (-1, 0.0, 0.0, 1.0)))
+        if not np.array_equal(state.arrays["pinned"], self._pinned) or soft[0] != self._soft:
             self._pinned = state.arrays["pinned"].copy()
+            self._soft = int(soft[0])
             self._update_surface()
+        self._soft, self._soft_T0, self._soft_a, self._soft_s = (
+            int(soft[0]), float(soft[1]), float(soft[2]), float(soft[3]))
         self._pin_force = state.arrays["pin_force"].copy()
         self._bone_time = float(state.scalars["bone_time"])
         self._xi = float(state.scalars["xi"])
@@ -872,6 +881,30 @@ class TissueModel:
             self._ip.q, self._ap.q, self._is_bone, self._active, self.prony.K, self.prony.G_inf,
             self.K_bone, self.G_bone))
 
+    def _soft_scale(self, edge: float) -> float:
+        """The scale (1 -> 0) of the force holding the front node (config.gradual_release) with
+        the edge at depth ``edge`` (m): the uncut fraction of the node's tributary part of the
+        cut plane (from the middle of the row above it to the middle of the row below), counted
+        from where the scaling started (``_soft_a``)."""
+        j = self._soft
+        hi = 0.5 * float(self._row_z[j] + self._row_z[j + 1])
+        if edge >= hi:
+            return 0.0
+        a = self._soft_a
+        return 1.0 if edge <= a else (hi - edge) / (hi - a)
+
+    def _soften(self, j: int) -> bool:
+        """Hold the front node j by its pin's force instead of the pin (config.gradual_release),
+        to be scaled down from the next step on; the state is unchanged (the force is the pin's).
+        Returns whether the node is to be released at once (the edge is past its tributary part
+        of the plane already)."""
+        edge = float(self._blade[1])
+        self._soft, self._soft_T0, self._soft_s = j, float(self._pin_force[j]), 1.0
+        self._soft_a = max(edge, 0.5 * float(self._row_z[j - 1] + self._row_z[j]))
+        self._update_surface()  # (the pin system changes: the cached systems are stale)
+        self._soft_s = self._soft_scale(edge)
+        return self._soft_s <= 0.0
+
     def _propagate(self, res: StepResult) -> StepResult:
         """Advance the cut front while a release criterion holds, after a converged step.
 
@@ -897,8 +930,11 @@ class TissueModel:
                 break
             G[:] = 0.0
             G[3] = self._sym * self._pz[1] * ((1.0 + self._xi ** 2) if fr.slicing_law == "atkins" else 1.0)
-            touched = j == 0 or self._ip.f_c[2 * self._plane[j] + 1] > 0.0
-            by_edge = touched and self._max_tresca(self._plane_elements(j)) >= fr.tau_c
+            if j == self._soft:  # (held by a force: released where it reaches 0)
+                by_edge = self._soft_s <= 0.0
+            else:
+                touched = j == 0 or self._ip.f_c[2 * self._plane[j] + 1] > 0.0
+                by_edge = touched and self._max_tresca(self._plane_elements(j)) >= fr.tau_c
             ahead = False
             if j > 0 and not by_edge:
                 # mirror image of the half: the opening behind is -2 u_y, the force on the
@@ -909,6 +945,9 @@ class TissueModel:
                 G[0] = energy_release_rate(-self._pin_force[j], -2.0 * u_behind, da)
                 ahead = G[0] >= fr.G_c
             if not (by_edge or ahead):
+                if (j > 0 and j != self._soft and self.config.gradual_release
+                        and self._soften(j)):
+                    continue  # (released in the next pass: the edge is past its share)
                 break
             res_new = self._release(j, "removed" if by_edge else "fracture")
             if res_new is None:
@@ -938,6 +977,9 @@ class TissueModel:
         (dt -> 0: the unrelaxed response, time not advanced), booking the energy released into
         ``account``. Returns the re-equilibrated result, or None when that did not converge:
         the node is then kept (and counted in ``deferred_releases``) for a later try."""
+        soft = (self._soft, self._pin_force[j])
+        if j == self._soft:
+            self._soft = -1
         self._pinned[j] = False
         self._pin_force[j] = 0.0
         self._pristine = False
@@ -948,6 +990,7 @@ class TissueModel:
             res = self._advance(0.0, None, 0.0, None)
         except ContactConvergenceError:
             self._pinned[j] = True
+            self._soft, self._pin_force[j] = soft
             self._update_surface()
             self.deferred_releases += 1
             return None
@@ -985,13 +1028,18 @@ class TissueModel:
         system, pinned plane indices P, their nodes, the slots of their compliance columns)."""
         if fac.pins is None or fac.pins[0] != self._pin_version:
             P = np.flatnonzero(self._pinned)
+            soft_slot = -1
+            if self._soft >= 0:  # (the front, P[0]: held by a given force, not pinned)
+                P = P[1:]
+                soft_slot = int(self._ensure_cols(fac, self._plane[self._soft:self._soft + 1])[0])
             if P.size == 0:
-                fac.pins = (self._pin_version, None)
+                fac.pins = (self._pin_version, None, soft_slot)
                 return None
             nodes = self._plane[P]
             slots = self._ensure_cols(fac, nodes)  # (a node's slot never changes once made)
-            fac.pins = (self._pin_version, pin_system_inverse(fac.W_ip, slots), P, nodes, slots)
-        return None if fac.pins[1] is None else fac.pins[1:]
+            fac.pins = (self._pin_version, pin_system_inverse(fac.W_ip, slots), P, nodes, slots,
+                        soft_slot)
+        return None if fac.pins[1] is None else fac.pins[1:5]
 
     def _predict(self, fac: _Factor) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Contact-free prediction (u_ip, u_ap) of the step: K^-1 (-r_hist) with the prescribed
@@ -1021,14 +1069,16 @@ class TissueModel:
             preds.append(u_new)
         return preds[0], preds[1]
 
-    def _solve(self, fac: _Factor, dt: float, blade_new: NDArray[np.float64]):
+    def _solve(self, fac: _Factor, dt: float, blade_new: NDArray[np.float64],
+               soft_f: float = 0.0):
         """The solution phases of a step (:func:`envs.tissue.step_kernel.solve_step`: prediction,
         pins, contact, branch-jump check, history update), with the compliance columns a new
         contact set needs and the errors raised here. Updates the contact solver's caches (in
         ``fac`` and the chord start); the caller books the rest. Returns (the account tuple of
         :func:`envs.tissue.kernels.contact_account`, Newton iterations, u_ip, u_ap, the forces
         (|P|, 3) of the pins (the plane's |P| deepest nodes, see :attr:`cut_depth`) with the
-        contact's or None without pins, du_ip, du_ap (with prescribed values only), viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
+        contact's or None without pins (``soft_f``: the y force, N/m, on the front node held
+        by a force, see config.gradual_release), du_ip, du_ap (with prescribed values only), viscous dissipation J/m, stored spring energies J/m (ip, ap) or None for a block
         not updated); the account's f_tissue and f_bone ((y, z, x), N/m) and moment come as
         3-tuples of floats."""
         cfg = self.config
@@ -1072,7 +1122,7 @@ class TissueModel:
                 self._pen_prev, cfg.h_cut, self.fracture is not None and self._jump_guard,
                 p.n_modes, KGi.indptr, KGi.indices, KGi.data, ip.q, ip.Kq, ip.KGu, KGa.indptr,
                 KGa.indices, KGa.data, ap.q, ap.Kq, ap.KGu, fac.Gg, fac.gam, fac.cw, p.G_i,
-                self._ap_quiet, self._any_prescribed)
+                self._ap_quiet, self._any_prescribed, fac.pins[-1], soft_f)
             if status != 1:
                 break
             self._ensure_cols(fac, S)  # compliance columns missing for some node of S
@@ -1125,9 +1175,13 @@ class TissueModel:
         p = self.prony
         # ---- prediction, pins, contact and history update (one compiled call)
         blade_new = np.array([pose_new[0], pose_new[1], self._blade[2] + vx * dt])
+        soft_f = soft_s = 0.0
+        if self._soft >= 0:  # the front node's force, scaled with the edge's depth
+            soft_s = min(self._soft_s, self._soft_scale(float(blade_new[1])))
+            soft_f = soft_s * self._soft_T0
         ((f_ip, f_ap, new_anchor, ft_new, f_tissue, f_bone, moment, contact_len, n_contact,
           bone_contact, pen_energy, fric_work, w_blade, pen_new), iters, u_ip_new, u_ap_new,
-         pin_forces, du_ip, du_ap, visc, s_ip, s_ap) = self._solve(fac, dt, blade_new)
+         pin_forces, du_ip, du_ap, visc, s_ip, s_ap) = self._solve(fac, dt, blade_new, soft_f)
         t2 = perf_counter()
         tm["solve"] += t2 - t1
         # rigid foundation: a stiff obstacle at z = tissue_thickness
@@ -1145,6 +1199,14 @@ class TissueModel:
         self._fo_prev = fo
         # ---- energies and the new state
         L = self._L
+        if self._soft >= 0:
+            # the work of the front node's force on the body (trapezoid over the step) leaves
+            # it through the separating front, like a discrete release's drop: booked as
+            # removed (the edge process zone pays the fracture energy)
+            k = 2 * int(self._plane[self._soft])
+            f_old = self._pin_force[self._soft]
+            self._E["removed"] -= 0.5 * (f_old + soft_f) * (u_ip_new[k] - ip.u[k]) * L
+            self._soft_s = soft_s
         parts = []  # stored-energy terms, J/m (elastic parts evaluated on demand)
         for blk, u_new, f_c, cons, du, s_ in ((ip, u_ip_new, f_ip, self._cons_ip, du_ip, s_ip),
                                               (ap, u_ap_new, f_ap, self._cons_ap, du_ap, s_ap)):
@@ -1203,6 +1265,8 @@ class TissueModel:
             front = self._pin_force.size - pin_forces.shape[0]
             self._pin_force[:front] = 0.0
             self._pin_force[front:] = pin_forces[:, 0]
+        if self._soft >= 0:
+            self._pin_force[self._soft] = soft_f
         if bone_contact and math.isnan(self._bone_time):
             self._bone_time = self._time + dt
         if self.n_ap and self._ap_quiet:

@@ -46,16 +46,18 @@ class Fidelity:
 
 #: the `train` preset's mesh: 0.25 mm elements over the last 3 mm above the bone (the approach
 #: signal, docs/cutting.md section 6a), rows growing by 1.3 up to 0.325 mm toward the surface,
-#: and each step's release split at the cut front (TissueConfig.front_split)
-TRAIN_MESH = (("depth_ratio", 1.3), ("interface_zone", 3.0e-3), ("front_split", True))
+#: and the cut front released gradually with the edge (TissueConfig.gradual_release; it
+#: replaced the front split, TissueConfig.front_split: smoother and cheaper)
+TRAIN_MESH = (("depth_ratio", 1.3), ("interface_zone", 3.0e-3), ("gradual_release", True))
 
 FIDELITIES = {
     "fast": Fidelity("fast", 0.625e-3, 0.01,
                      "8 rows through 5 mm of tissue (8 rows through thinner); for RL training"),
     "train": Fidelity("train", 0.25e-3, 0.01,
                       "0.25 mm rows over the last 3 mm above the bone, up to 0.325 mm above "
-                      "(19 rows through 5 mm), releases split at the front: the bone-approach "
-                      "signal of `accurate` (docs/cutting.md section 6a)", TRAIN_MESH),
+                      "(19 rows through 5 mm), the cut front released gradually: the "
+                      "bone-approach signal of `accurate` (docs/cutting.md section 6a)",
+                      TRAIN_MESH),
     "default": Fidelity("default", 0.25e-3, 0.01, "20 rows through 5 mm of tissue"),
     "accurate": Fidelity("accurate", 0.125e-3, 0.005, "40 rows through 5 mm; reference runs"),
 }

@@ -66,14 +66,17 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
                trib, V, NR, r, mu, tol, max_iter, has_ap, W_nodes, W_prev, jinv_nodes, jinv, Wf_f,
                Wf_prev, pen_prev, h_cut, jump_guard, n_modes, KGi_indptr, KGi_indices,
                KGi_data, q_ip, Kq_ip, KGu_ip, KGa_indptr, KGa_indices, KGa_data, q_ap, Kq_ap,
-               KGu_ap, Gg, gam, cw, Gi, ap_quiet, any_prescribed):
+               KGu_ap, Gg, gam, cw, Gi, ap_quiet, any_prescribed, soft_slot=-1, soft_f=0.0):
     """Prediction, pins, contact, jump check and history update of one step.
 
     Phase inputs: ``resume`` False starts the step: the prediction is u_ip0 / u_ap0 if
     ``predicted``, else computed from the band factors (c, cu per block, see
     :func:`envs.tissue.band.band_cholesky_solve`; ``ap_zero``: the antiplane prediction is 0);
     the pins (pin_nodes / pin_slots / pin_Sinv, empty without pins) are applied and the contact
-    set is screened. ``resume`` True continues a contact phase that returned status 1 (its
+    set is screened. ``soft_slot`` >= 0: the compliance slot of a plane node held by a given
+    force ``soft_f`` (N/m, along y) instead of a pin (the gradual front release of
+    ``TissueConfig.gradual_release``): the force is applied with the pins' (which hold their
+    nodes against it), and the contact phase sees the node as free. ``resume`` True continues a contact phase that returned status 1 (its
     u_ip0 / u_ap0 / pin_forces0 / sel0 / attempt as returned, the missing columns added).
 
     Contact inputs as :func:`envs.tissue.kernels.contact_phase` (``has_blade`` False: no
@@ -116,12 +119,27 @@ def solve_step(resume, predicted, u_ip0, u_ap0, pin_forces0, sel0, attempt,
                     u_ap = _predict_block(dtbsv, a, Kq_ap, KGu_ap, sumGg, uP_ap, dofs_ap, c_ap,
                                           cu_ap, n_modes)
         pin_forces = np.zeros((k_pin, 3))
-        if k_pin:  # the pinned nodes' u_y is B u, and the multipliers are -S^-1 B u
+        if k_pin and soft_slot < 0:  # the pinned nodes' u_y is B u, the multipliers -S^-1 B u
             By = np.empty(k_pin)
             for p in range(k_pin):
                 By[p] = u_ip[2 * pin_nodes[p]]
             pin_forces[:, 0] = -(pin_Sinv @ By)
             u_ip, u_ap = contact_scatter(u_ip, u_ap, pin_forces, pin_slots, cols_ip, cols_ap,
+                                         free_ip, free_ap, has_ap, cand, every, X, blade_new[0],
+                                         blade_new[1], V, NR, r)[:2]
+        elif soft_slot >= 0:  # the soft node's force too: B u includes its W f
+            By = np.empty(k_pin)
+            for p in range(k_pin):
+                By[p] = u_ip[2 * pin_nodes[p]] + W_ip[2 * pin_slots[p], 2 * soft_slot] * soft_f
+            if k_pin:
+                pin_forces[:, 0] = -(pin_Sinv @ By)
+            f_all = np.zeros((k_pin + 1, 3))
+            f_all[:k_pin] = pin_forces
+            f_all[k_pin, 0] = soft_f
+            s_all = np.empty(k_pin + 1, dtype=np.int64)
+            s_all[:k_pin] = pin_slots
+            s_all[k_pin] = soft_slot
+            u_ip, u_ap = contact_scatter(u_ip, u_ap, f_all, s_all, cols_ip, cols_ap,
                                          free_ip, free_ap, has_ap, cand, every, X, blade_new[0],
                                          blade_new[1], V, NR, r)[:2]
         sel = np.zeros(cand.shape[0], dtype=np.bool_)
