@@ -140,8 +140,11 @@ class BladeCutEnv(gym.Env, EzPickle):
     Parameters
     ----------
     fidelity : cutting-model preset, a key of ``envs.tissue.presets.FIDELITIES``: "fast",
-        "default" or "accurate" (element size at the cut 0.625 / 0.25 / 0.125 mm, finer for a
-        tissue thinner than 8 elements: see ``thickness_range``).
+        "train", "default" or "accurate" (element size at the cut 0.625 / 0.25 / 0.25 /
+        0.125 mm, finer for a tissue thinner than 8 elements: see ``thickness_range``; `train`
+        grades its rows toward the bone and releases the cut front gradually, keeping the
+        bone-approach signal of `accurate`: the training configs' preset, docs/cutting.md
+        section 6a).
     frame_skip : MuJoCo substeps of 1 ms per env step (integer >= 1); control period
         dt = frame_skip ms (default 10 ms).
     max_press_speed : blade speed along z at |a_z| = 1, m/s, in (0, 0.05] (the z servo's command

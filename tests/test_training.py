@@ -43,7 +43,7 @@ def _tiny(**changes) -> dict:
 @pytest.mark.parametrize("name", ["quick", "full"])
 def test_shipped_configs_load_and_round_trip(name, tmp_path):
     c = load_config(CONFIGS / f"{name}.yaml")
-    assert c.env_kwargs["fidelity"] in ("fast", "default", "accurate")
+    assert c.env_kwargs["fidelity"] in ("fast", "train", "default", "accurate")
     assert c.test_scenarios >= 100
     save_config(c, tmp_path / "config.yaml")
     again = load_config(tmp_path / "config.yaml")

@@ -52,11 +52,13 @@ TRAIN_MESH = (("depth_ratio", 1.3), ("interface_zone", 3.0e-3), ("gradual_releas
 
 FIDELITIES = {
     "fast": Fidelity("fast", 0.625e-3, 0.01,
-                     "8 rows through 5 mm of tissue (8 rows through thinner); for RL training"),
+                     "8 rows through 5 mm of tissue (8 rows through thinner): the cheapest; its "
+                     "rows mask the bone-approach signal (docs/cutting.md section 6a)"),
     "train": Fidelity("train", 0.25e-3, 0.01,
                       "0.25 mm rows over the last 3 mm above the bone, up to 0.325 mm above "
                       "(19 rows through 5 mm), the cut front released gradually: the "
-                      "bone-approach signal of `accurate` (docs/cutting.md section 6a)",
+                      "bone-approach signal of `accurate` (docs/cutting.md section 6a); the "
+                      "training configs' preset",
                       TRAIN_MESH),
     "default": Fidelity("default", 0.25e-3, 0.01, "20 rows through 5 mm of tissue"),
     "accurate": Fidelity("accurate", 0.125e-3, 0.005, "40 rows through 5 mm; reference runs"),

@@ -1,11 +1,11 @@
 # Full PPO budget (the issue's goal: bone contact <= 5 %, yield >= 85 % on the test set):
-# 3 seeds x 200k steps on the same `fast` environment as quick, then 200 test scenarios.
+# 3 seeds x 200k steps on the same `train` environment as quick, then 200 test scenarios.
 # 200k, not more: quick's validation return peaked by 20k steps, so 10x that per seed is
 # ample for this observation; wall time on 2 cores in docs/training.md.
 # PPO settings: those of quick that did best on the validation set, with larger batches.
 BladeCut-v0:
   env_kwargs:
-    fidelity: fast
+    fidelity: train
   max_episode_steps: 150
   n_envs: 2
   vec_env: subproc

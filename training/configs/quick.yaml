@@ -4,7 +4,7 @@
 # id (every key: training/config.py).
 BladeCut-v0:
   env_kwargs:
-    fidelity: fast                  # 0.625 mm elements at the cut (8 rows in thinner tissue): the cheapest preset
+    fidelity: train                 # rows graded toward the bone, gradual front release: the approach signal of `accurate` (docs/cutting.md 6a)
   max_episode_steps: 150            # 1.5 s: a full-speed 8 mm cut and withdrawal take 1 s
   n_envs: 2
   vec_env: subproc
