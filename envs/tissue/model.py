@@ -22,9 +22,8 @@ displacements are returned as (N, 3) columns (u_x, u_y, u_z).
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from time import perf_counter
 
 import numpy as np
@@ -170,7 +169,8 @@ def _energies(account: dict) -> Energies:
 
 @dataclass
 class ModelState:
-    """Full mutable state of a :class:`TissueModel` (deep copies; see snapshot/restore)."""
+    """Full mutable state of a :class:`TissueModel` (copies, the energy account's unevaluated
+    stored-energy term shared: it never changes; see snapshot/restore)."""
 
     arrays: dict
     scalars: dict
@@ -610,12 +610,15 @@ class TissueModel:
         arrays["pinned"] = self._pinned.copy()
         arrays["pin_force"] = self._pin_force.copy()
         arrays["pz"] = self._pz.copy()
-        scalars = {"time": self._time, "E": asdict(self.energies), "fo_prev": self._fo_prev,
+        # (the account as it is: its stored energy may still be an unevaluated _Stored, whose
+        # parts never change once made, so the snapshot can share it; evaluating or deep-copying
+        # it cost a quarter of a millisecond per snapshot, and a split period takes one)
+        scalars = {"time": self._time, "E": dict(self._E), "fo_prev": self._fo_prev,
                    "ap_quiet": self._ap_quiet, "any_prescribed": self._any_prescribed,
                    "bone_time": self._bone_time, "xi": self._xi,
                    "split_depth": self._split_depth,
                    "soft": (self._soft, self._soft_T0, self._soft_a, self._soft_s)}
-        return ModelState(arrays=arrays, scalars=copy.deepcopy(scalars), active=self._active.copy())
+        return ModelState(arrays=arrays, scalars=scalars, active=self._active.copy())
 
     def restore(self, state: ModelState) -> None:
         """Return to a state taken by :meth:`snapshot` of this model."""
