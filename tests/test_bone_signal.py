@@ -134,3 +134,38 @@ def test_plain_p_servo_lags_its_command():
             t.append(cs.time)
             z.append(cs.depth)
     assert (z[-1] - z[0]) / (t[-1] - t[0]) < 0.6 * 0.005
+
+
+def test_reported_bone_force_is_what_stopped_the_blade():
+    """Momentum balance of a touch: the blade coasts at 20 mm/s onto bare bone (a slot cut
+    through the tissue; the drives' force limits set to 1 mN, so only the bone acts). The
+    impulse of the bone forces the coupling reports for its substeps must equal the momentum
+    the blade lost, within 20% (the issue's bound; observed 0.056966 against 0.056960 N s: the
+    drives' 1 mN over the period), and the reported peak (observed 48.8 N) must be at least
+    the period's mean bone force."""
+    from envs.tissue import TISSUE, TissueConfig
+
+    cfg = TissueConfig(tissue_thickness=1e-3, foundation="bone", bone_E=15e9)
+    c = CoupledBladeTissue(cfg, force_limit=(1e-3, 1e-3))
+    fe = c.fe
+    cen = fe.mesh.nodes[fe.mesh.elements].mean(axis=1)
+    fe.set_active(~((fe.layer == TISSUE) & (np.abs(cen[:, 0] - cfg.y_cut) < 0.6e-3)))
+    c.reset()
+    sc = c.scene
+    sc.data.qvel[sc._dz] = -0.02  # (world z up: moving down at 20 mm/s)
+    c.record_substeps = True
+    touch = None
+    for k in range(30):
+        n0 = len(c.substeps)
+        cs = c.step(0.0)
+        assert c.healthy, c.health.reasons
+        if cs.bone_touch and touch is None:
+            touch, sub, v_before = cs, c.substeps[n0:], c.substeps[n0 - 1][2]
+            break
+    assert touch is not None
+    h = sc.timestep
+    impulse = -sum(s[8] for s in sub) * h  # the bone pushes up: F_b,z < 0
+    m_z = sc.moving_mass[1]
+    lost = m_z * (v_before - sub[-1][2])
+    assert impulse == pytest.approx(lost, rel=0.2)
+    assert touch.bone_force_peak >= impulse / c.control_period
