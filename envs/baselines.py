@@ -143,9 +143,9 @@ class SlopePolicy(_ScriptedPolicy):
     """Full ``fast_speed`` down to the encoder depth ``safe_depth`` (m since the first
     contact), then ``speed`` (fractions of the maximum pressing speed), withdrawing when the
     slope of the pressing force against the encoder depth, fitted by least squares over the
-    last ``window`` (m) of the slow travel, exceeds ``slope`` (N/m); the fit starts once the
-    depth exceeds max(``arm_depth``, ``safe_depth``) + ``window`` (past the cut initiation and
-    the change of speed).
+    last ``window`` (m) of the slow travel (the periods that followed a slow command), exceeds
+    ``slope`` (N/m); the fit starts once the depth exceeds max(``arm_depth``, ``safe_depth``) +
+    ``window`` (past the cut initiation and the change of speed).
 
     The remaining layer stiffens as it thins: the converged model's slope is about 0.25 N/mm
     with more than 1.5 mm left, 0.5-0.7 N/mm at 1.5-0.5 mm and 2-4 N/mm below 0.5 mm
@@ -191,15 +191,19 @@ class SlopePolicy(_ScriptedPolicy):
         fresh = (self._value(obs, "contact")[0] == 0.0
                  and not np.any(self._value(obs, "previous_action")))
         track = self._tracks.setdefault(self._row, [])
-        if fresh:
+        # the fit takes the slow press only: the force changes with the speed (observed +0.3 N
+        # from 20 to 2 mm/s), which a window across the change would read as a slope
+        slow = abs(float(self._value(obs, "previous_action")[0]) - self.speed) < 1e-6
+        if fresh or not slow:
             track.clear()
+            return False
         track.append((depth, abs(float(self._value(obs, "force")[0]))))
         if depth < max(self.arm_depth, self.safe_depth) + self.window:
             return False
         while track and track[0][0] < depth - self.window:
             track.pop(0)
         d, f = np.array(track).T
-        if len(d) < 3 or np.ptp(d) < 0.5 * self.window:
+        if len(d) < 3 or np.ptp(d) < 0.9 * self.window:  # (a full window: noise)
             return False
         return bool(np.polyfit(d, f, 1)[0] > self.slope)
 

@@ -20,7 +20,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import envs
-from envs.baselines import ForceThresholdPolicy, OraclePolicy, PlungePolicy
+from envs.baselines import (ForceThresholdPolicy, OraclePolicy, PlungePolicy, SlopePolicy,
+                            TwoPhasePolicy)
 from envs.bladecut_v0 import END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv
 from envs.tissue import ContactConvergenceError
 
@@ -446,10 +447,37 @@ def test_force_threshold_withdraws_on_touching_the_bone():
     assert not any(i["withdrawn"] for i in infos[:-1])
 
 
+def test_slope_controller_reads_the_approach_and_stops_short_of_the_bone():
+    """At `train` (the training preset, docs/cutting.md section 6a) the slope controller, which
+    reads only the observation, withdraws before the bone and after most of the tissue: on the
+    nominal 5 mm tissue it stops with 0.1-1 mm left (observed 0.23 mm; the bounds: it saw the
+    stiffening of the last 1.5 mm, and it did not touch)."""
+    env = gym.make("BladeCut-v0", fidelity="train")
+    pi = SlopePolicy(env)
+    infos = _run(env, pi, seed=3, options=dict(FIXED, tissue_thickness=5e-3))
+    assert infos[-1]["withdrawn"] and not infos[-1]["bone_touched"]
+    assert 0.1e-3 <= infos[-1]["uncut_thickness"] <= 1e-3
+
+
+def test_two_phase_controller_slows_at_its_safe_depth():
+    """Full speed (20 mm/s) until 2.5 mm on the encoder, 2 mm/s after it: on a 3.2 mm tissue it
+    touches the bone slowly: the peak bone force is that of a slow touch (the drive's
+    kv v = 5 N plus what a period of its integral ramp adds; observed 8.5 N on average in the
+    quick run's test set), far below a full-speed impact's 60-95 N; bound 25 N."""
+    env = gym.make("BladeCut-v0", fidelity="train")
+    pi = TwoPhasePolicy(env)
+    infos = _run(env, pi, seed=4, options=dict(FIXED, tissue_thickness=3.2e-3))
+    assert infos[-1]["bone_touched"]
+    assert max(i["bone_force"] for i in infos) < 25.0
+    # 2.5 mm at 0.2 mm per period, then >= 0.2 mm at 0.02 mm per period: > 20 periods
+    assert len(infos) > 20
+
+
 def test_baselines_accept_batches_like_sb3_policies():
     env = gym.make("BladeCut-v0", fidelity="fast")
     obs, _ = env.reset(seed=0)
-    for pi in (PlungePolicy(env), ForceThresholdPolicy(env)):
+    for pi in (PlungePolicy(env), ForceThresholdPolicy(env), TwoPhasePolicy(env),
+               SlopePolicy(env)):
         a, state = pi.predict(obs, state="s", episode_start=np.array([True]))
         assert a.shape == (2,) and a.dtype == np.float32 and state == "s"
         assert env.action_space.contains(a)
@@ -465,6 +493,8 @@ def test_baselines_accept_batches_like_sb3_policies():
     (PlungePolicy, dict(stop_margin=6e-3), "stop_margin"),      # more than the nominal 5 mm
     (PlungePolicy, dict(speed=1.5), "speed"),
     (ForceThresholdPolicy, dict(rise=0.0), "rise"),
+    (TwoPhasePolicy, dict(slow_speed=2.0), "slow_speed"),
+    (SlopePolicy, dict(window=0.0), "window"),
     (OraclePolicy, dict(tolerance=-1e-6), "tolerance"),
 ])
 def test_baselines_bad_arguments_name_the_argument(cls, kwargs, name):
