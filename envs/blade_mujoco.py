@@ -629,10 +629,6 @@ class CoupledBladeTissue:
         for i, (kp, kv, f) in enumerate(zip(sc.servo_kp, sc.servo_kv, sc._force_limit)):
             self._servo[2 + i] = kp / kv
             self._servo[4 + i] = f / kp if kp > 0.0 else 0.0
-        #: diagnostics: FE probe steps of the bone contact law (_probe_touch) and the periods
-        #: re-run on it
-        self.touch_probes = 0
-        self.touch_reruns = 0
         self._start = np.zeros(mujoco.mj_stateSize(self.scene.model, _START_SIG))
         self.reset()
 
@@ -683,6 +679,10 @@ class CoupledBladeTissue:
         self._step_i = 0
         self.fe_retries = 0
         self.probes = 0
+        #: diagnostics since the reset: FE probe steps of the bone contact law (_probe_touch)
+        #: and the periods re-run on it
+        self.touch_probes = 0
+        self.touch_reruns = 0
         self.contact_redos = 0
         self._servo[6] = self.scene.data.qpos[self.scene._qz]  # references at the pose
         self._servo[7] = self.scene.data.qpos[self.scene._qx]
