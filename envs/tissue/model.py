@@ -805,8 +805,10 @@ class TissueModel:
             raise ValueError("v_x != 0 needs config.slicing=True (antiplane DOFs)")
         return v[0]
 
-    def _split(self, dt, pose, vx, prescribed, n_sub, depth) -> StepResult:
-        """Advance by n_sub equal substeps, interpolating the pose and prescribed values."""
+    def _split(self, dt, pose, vx, prescribed, n_sub, depth, jump: bool = False) -> StepResult:
+        """Advance by n_sub equal substeps, interpolating the pose and prescribed values
+        (``jump``: the instantaneous sub-jumps of :meth:`jump`, plain :meth:`_advance` calls
+        as a single jump is)."""
         start = self._blade[:2].copy()
         end = start if pose is None else pose
         p_idx = p_start = p_end = None
@@ -819,7 +821,7 @@ class TissueModel:
             p_start = full[p_idx]
         res = None
         iters = released = 0
-        front = depth == 0 and p_idx is None and self.config.front_split
+        front = depth == 0 and p_idx is None and self.config.front_split and not jump
         for k in range(1, n_sub + 1):
             s = k / n_sub
             if front:
@@ -828,7 +830,10 @@ class TissueModel:
                 released += res.released
                 continue
             presc = None if p_idx is None else (p_idx, p_start + s * (p_end - p_start))
-            res = self._advance_retry(dt / n_sub, start + s * (end - start), vx, presc, depth)
+            if jump:
+                res = self._advance(0.0, start + s * (end - start), 0.0, presc)
+            else:
+                res = self._advance_retry(dt / n_sub, start + s * (end - start), vx, presc, depth)
             iters += res.iterations
             released += res.released
         return replace(res, iterations=iters, released=released)
@@ -1044,9 +1049,25 @@ class TissueModel:
     def jump(self, pose: ArrayLike | None = None,
              prescribed: tuple[ArrayLike, ArrayLike] | None = None) -> StepResult:
         """Instantaneous change (the dt -> 0 limit: unrelaxed response, a_i = gamma_i = 1):
-        a step load of a relaxation test. No slicing advance."""
-        return self._advance(0.0, None if pose is None else self._checked_pose(pose), 0.0,
-                             prescribed)
+        a step load of a relaxation test. No slicing advance.
+
+        A blade travel over ``substep_travel * h_cut`` is applied as equal instantaneous
+        sub-jumps (at most ``max_substeps``), as :meth:`step` splits its steps: in one solve
+        the contact-free prediction would put the nodes under the blade deeper inside it than
+        their distance to its flank, and the closest-exit normal would push them out sideways
+        (a flat punch jumped 4 elements deep lost 4 of its 11 contact nodes and 22% of its
+        force). Instantaneous sub-jumps compose exactly for the linear body; with friction
+        they are the quasi-static path of the jump."""
+        pn = None if pose is None else self._checked_pose(pose)
+        cfg = self.config
+        n_sub = 1
+        if pn is not None and cfg.blade is not None and cfg.substep_travel > 0.0:
+            travel = math.hypot(*(pn - self._blade[:2]).tolist())
+            n_sub = int(min(cfg.max_substeps,
+                            max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
+        if n_sub == 1:
+            return self._advance(0.0, pn, 0.0, prescribed)
+        return self._split(0.0, pn, 0.0, prescribed, n_sub, 0, jump=True)
 
     def _pin_system(self, fac: _Factor):
         """The pins holding the uncut part of the cut plane at u_y = 0 (see

@@ -282,3 +282,19 @@ def test_newton_small_lu_solve_matches_lapack_and_pivots():
     np.testing.assert_allclose(P @ x, [1.0, 2.0, 3.0], rtol=1e-14)
     with pytest.raises(ValueError, match="singular"):  # rank 1: the second pivot is exactly 0
         _lu_solve_small(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2))
+
+
+def test_deep_jump_equals_the_same_jump_in_small_increments():
+    """An instantaneous jump 4 elements deep is split internally (TissueModel.jump): in one
+    solve the nodes under a flat punch would be predicted deeper inside it than their distance
+    to its flank and pushed out sideways (before the split: 7 of 11 contact nodes, -22% force).
+    Frictionless contact of a linear body has a unique solution (a convex energy), so the jump
+    must equal 40 small jumps to the solver's tolerance (measured 1e-13; bound 1e-9)."""
+    deep = 0.4e-3  # m, 4 elements of 0.1 mm
+    one = TissueModel(indentation_config(ELASTIC, h=0.1e-3)).jump((20e-3, deep))
+    model = TissueModel(indentation_config(ELASTIC, h=0.1e-3))
+    z0 = model.blade_pose[1]
+    for k in range(1, 41):
+        small = model.jump((20e-3, z0 + (deep - z0) * k / 40))
+    assert one.n_contact == small.n_contact == round(2 * B / 0.1e-3) + 1  # every node under it
+    assert one.force[2] == pytest.approx(small.force[2], rel=1e-9)
