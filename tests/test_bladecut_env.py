@@ -597,3 +597,35 @@ def test_record_script_writes_a_gif(tmp_path):
                  "120"]) == 0
     im = Image.open(out)
     assert im.n_frames == 4 and im.size == (200, 120)
+
+
+@pytest.mark.parametrize("fidelity,indices", [("train", (6, 8, 18, 19, 27, 31, 34)),
+                                              ("default", (12,))])
+def test_slow_touch_onto_the_bone_completes(fidelity, indices):
+    """The validation scenarios whose slow touch (full speed to 0.5 mm above the bone, then
+    0.2 mm/s, withdraw once the bone is touched) failed the FE contact iteration before the
+    contact solver's potential-globalized fallback (docs/fe_core.md, "Steps whose solution
+    sits at a kink of the contact law"): each must now touch and withdraw with no simulation
+    failure."""
+    from training.scenarios import scenario_set
+
+    env = BladeCutEnv(fidelity=fidelity, terminate_on=None)
+    scenarios = scenario_set("validation", 40, {"fidelity": fidelity})
+    for i in indices:
+        sc = scenarios[i]
+        env.reset(seed=sc.seed, options=dict(sc.options))
+        touched = False
+        for _ in range(2000):
+            gap = sc.thickness - env.blade_depth
+            if touched:
+                a_z = -1.0
+            elif gap > 0.5e-3:
+                a_z = min(1.0, (gap - 0.45e-3) / env.dt / env.max_press_speed + 0.01)
+            else:
+                a_z = 0.2e-3 / env.max_press_speed
+            *_, term, trunc, info = env.step([a_z, 0.0])
+            assert not info["sim_failure"], (i, info["sim_failure_reason"])
+            touched |= info["bone_touched"]
+            if term or trunc:
+                break
+        assert touched and info["withdrawn"], i

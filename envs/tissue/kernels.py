@@ -527,6 +527,178 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
 
 
 @kernel
+def _friction_potential(X, u, i, bp, anc, n0, kt, c):
+    """Potential (J/m) of node i's tangential spring under the friction cone c: the Huber
+    function 1/2 k_t s^2 up to the cone, cone s - cone^2 / 2 k_t beyond, of the stretch s
+    = |P_T (x_i - blade - anchor_i)| taken tangential to the normal n0 (2,) frozen at the
+    merit's base point (so that its gradient there is the friction law's force even on a
+    curved face of the blade)."""
+    s0 = X[i, 0] + u[i, 0] - bp[0] - anc[i, 0]
+    s1 = X[i, 1] + u[i, 1] - bp[1] - anc[i, 1]
+    s2 = u[i, 2] - bp[2] - anc[i, 2]
+    sdn = s0 * n0[0] + s1 * n0[1]
+    s0 -= sdn * n0[0]
+    s1 -= sdn * n0[1]
+    sn = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    if kt * sn <= c:
+        return 0.5 * kt * sn * sn
+    return c * sn - c * c / (2.0 * kt)
+
+
+@kernel
+def _merit_change(X, u0, u1, gap0, gap1, nrm0, d0, Winv, dofs, bp, anc, kn, kt, cone):
+    """Pi(u1) - Pi(u0) of the merit of :func:`contact_newton_energy`, summed term by term in
+    difference form (the merit's changes near a solution are ~1e-10 of its value, below the
+    round-off of two separate sums): the tissue's elastic energy 1/2 d^T W^-1 d (d = u -
+    u_free on the DOFs ``dofs`` that have compliance, d0 at u0), the normal penalty energy
+    1/2 k_n g^2 of the nodes in contact, and each contact node's friction potential
+    (:func:`_friction_potential`) under the cone ``cone`` (m,) = mu p_n and with the normal
+    ``nrm0`` (m, 2), both frozen at u0."""
+    m = u0.shape[0]
+    k = dofs.shape[0]
+    D = np.empty(k)
+    for a in range(k):
+        D[a] = u1.ravel()[dofs[a]] - u0.ravel()[dofs[a]]
+    WD = Winv @ D
+    Wd0 = Winv @ d0
+    dE = 0.0
+    for a in range(k):
+        dE += D[a] * Wd0[a] + 0.5 * D[a] * WD[a]
+    for i in range(m):
+        g0 = min(gap0[i], 0.0)
+        g1 = min(gap1[i], 0.0)
+        dE += 0.5 * kn[i] * (g1 - g0) * (g1 + g0)
+        c = cone[i]
+        if c > 0.0:
+            if gap1[i] < 0.0:
+                dE += _friction_potential(X, u1, i, bp, anc, nrm0[i], kt[i], c)
+            if gap0[i] < 0.0:
+                dE -= _friction_potential(X, u0, i, bp, anc, nrm0[i], kt[i], c)
+    return dE
+
+
+@kernel
+def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter):
+    """Newton iteration of the condensed contact problem globalized on a potential instead of
+    |R|^2: the fallback of :func:`contact_solve` for steps whose solution has a node at a
+    kink of its law (at the tangent point of a rounded blade corner, at the stick/slip
+    boundary, entering contact), where the |R|^2 line search stalls with a fixed contact set
+    (the full step, linearised on one side of the kink, raises |R| tenfold; backtracking
+    creeps).
+
+    The merit is the total potential of the condensed problem (:func:`_merit_change`): exact
+    for mu = 0, where R = W (grad Pi) and Armijo backtracking on Pi converges for any
+    descent direction; with friction, each iteration's merit freezes the friction cones at
+    the iterate (the frozen-pressure friction potential of the return mapping). The
+    direction is the Newton step of R (with its kink cut, :func:`_kink_step`); where it is not
+    a descent direction of the merit (the friction Jacobian is not symmetric; a rounded
+    corner's curvature term makes it indefinite), the Newton step of the merit's own
+    symmetric positive semi-definite tangent: normal stiffness k_n n n^T, stick k_t P_T,
+    slip (cone / |s_T|) (P_T - h h^T), no curvature. The slope is measured by a difference
+    quotient (the friction law is not the exact gradient of its potential on a curved face).
+    Starts from u_free; returns what :func:`contact_newton` returns (the inverse iteration
+    matrix of the converged set for the next step's chord start)."""
+    m = X.shape[0]
+    n3 = 3 * m
+    nd = 0
+    for a in range(n3):
+        if W[a, a] > 0.0:
+            nd += 1
+    dofs = np.empty(nd, dtype=np.int64)
+    j = 0
+    for a in range(n3):
+        if W[a, a] > 0.0:
+            dofs[j] = a
+            j += 1
+    Wr = np.empty((nd, nd))
+    for a in range(nd):
+        for b in range(nd):
+            Wr[a, b] = W[dofs[a], dofs[b]]
+    Winv = np.linalg.pinv(Wr)  # (pinv: a pinned node can leave W singular)
+    u = u_free.copy()
+    f, jac, gap, nrm, sT, pn, slip, R = _iterate_arrays(m)
+    _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
+    rn, r2, Wf = _residual(u, u_free, W, f, R)
+    ut = np.empty((m, 3))
+    ft, jt, gt, nt, st, pt, slt, Rt = _iterate_arrays(m)
+    fe, je, ge, ne, se, pe, sle, Re = _iterate_arrays(m)
+    jac_s = np.zeros((m, 3, 3))
+    nv = np.zeros(3)
+    act_prev = gap < 0.0
+    Jinv = np.zeros((0, 0))
+    d0 = np.empty(nd)
+    for it in range(1, max_iter + 1):
+        cone = mu * pn
+        for a in range(nd):
+            d0[a] = u.ravel()[dofs[a]] - u_free.ravel()[dofs[a]]
+        slope = 0.0
+        du = np.zeros((m, 3))
+        step = 1.0
+        for attempt in range(2):
+            if attempt == 0:
+                du = _newton_direction(W, jac, gap, R, False)[0]
+            else:  # the merit's own tangent (see the docstring)
+                for i in range(m):
+                    for a in range(3):
+                        for b in range(3):
+                            jac_s[i, a, b] = 0.0
+                    if gap[i] >= 0.0:
+                        continue
+                    nv[0] = nrm[i, 0]
+                    nv[1] = nrm[i, 1]
+                    sn = np.sqrt(sT[i, 0] ** 2 + sT[i, 1] ** 2 + sT[i, 2] ** 2)
+                    c_t = 0.0
+                    if mu > 0.0:
+                        c_t = kt[i] if not (slip[i] and sn > 0.0) else cone[i] / sn
+                    for a in range(3):
+                        for b in range(3):
+                            pt_ab = (1.0 if a == b else 0.0) - nv[a] * nv[b]
+                            if mu > 0.0 and slip[i] and sn > 0.0:
+                                pt_ab -= sT[i, a] * sT[i, b] / (sn * sn)
+                            jac_s[i, a, b] = -kn[i] * nv[a] * nv[b] - c_t * pt_ab
+                du = _newton_direction(W, jac_s, gap, R, False)[0]
+            step = _kink_step(gap, nrm, du, m)
+            eps = 1e-6
+            for i in range(m):
+                for a in range(3):
+                    ut[i, a] = u[i, a] + eps * du[i, a]
+            _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, fe, je, ge, ne, se, pe, sle)
+            slope = _merit_change(X, u, ut, gap, ge, nrm, d0, Winv, dofs, bp, anc, kn, kt,
+                                  cone) / eps
+            if slope < 0.0 or rn <= tol:  # (at a solution the slope is round-off)
+                break
+        # Armijo backtracking; when no step passes (down to 2^-30 of the first, or the
+        # direction is no descent direction of this iteration's merit), the last trial is
+        # taken all the same: the merit changes with the frozen cones from one iteration to
+        # the next, and only the convergence test below accepts a solution
+        for _ls in range(31):
+            for i in range(m):
+                for a in range(3):
+                    ut[i, a] = u[i, a] + step * du[i, a]
+            _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
+            rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
+            if (rn_t <= tol or _merit_change(X, u, ut, gap, gt, nrm, d0, Winv, dofs, bp, anc,
+                                             kn, kt, cone) <= 1e-4 * step * slope):
+                break
+            step *= 0.5
+        _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, ut, ft, jt, gt, nt, st, pt, slt, Rt)
+        rn = rn_t
+        r2 = r2_t
+        Wf = Wf_t
+        dmax = np.max(np.abs(du)) * step
+        act = gap < 0.0
+        same = True
+        for i in range(m):
+            if act[i] != act_prev[i]:
+                same = False
+        if rn <= tol and dmax <= tol and same:
+            Jinv = _newton_direction(W, jac, gap, R, True)[1]
+            return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
+        act_prev = act
+    return u, f, gap, nrm, sT, pn, slip, max_iter, rn, False, Jinv, Wf
+
+
+@kernel
 def candidate_gaps(X, u_ip, nodes, by, bz, V, NR, r):
     """(k,) signed distances of the deformed candidate nodes (indices ``nodes`` into X (N, 2) and
     the in-plane displacement vector u_ip) to the blade at (by, bz)."""
@@ -663,7 +835,9 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
     ``warm``: u_start is a warm start (u_free + W f_previous), not u_free itself. If the
     (warm-started or chord-started) iteration does not converge it is restarted cold from u_free
     (2 x max_iter): a warm start can cycle, a node at the edge of the contact zone flipping in
-    and out. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1, each from the
+    and out. If that fails too, the Newton iteration globalized on the problem's potential
+    (:func:`contact_newton_energy`, 4 x max_iter): where a node sits at a kink of its law the
+    |R|^2 line search stalls. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1, each from the
     previous solution (a softer penalty is nearly linear; robust for a deep first contact of a
     rounded edge between two nodes, where plain Newton cycles between them).
 
@@ -677,6 +851,11 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
         u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton(
             X, u_free, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, 2 * max_iter,
             np.zeros((0, 0)), False)
+        it += it0
+    if not ok:
+        it0 = it
+        u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, Wf = contact_newton_energy(
+            X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, 4 * max_iter)
         it += it0
     if not ok:
         u_c = u_free

@@ -492,3 +492,16 @@ def test_random_cutting_trajectories_stay_finite_bounded_and_balanced(case, caps
               f"rng seed 11)")
     assert np.median(rel) < 0.002
     assert rel.max() < 0.05
+
+
+def test_frictionless_cut_on_a_fine_mesh_passes_the_shoulder():
+    """A frictionless cut at 1 cm/s on 0.0625 mm elements raised ContactConvergenceError at
+    2.58 mm edge depth (a face node at the tangent point of the bevel shoulder's rounding, the
+    |R|^2 line search stalled there); with the potential-globalized fallback of the contact
+    solve (docs/fe_core.md) it must cut past that depth, the cut front following the edge
+    (cut depth within two elements of the edge: the front is released an element or so
+    behind it)."""
+    h = 0.0625e-3
+    model = TissueModel(cutting_config("default", h_cut=h, blade=replace(CUTTING_BLADE, mu=0.0)))
+    res = press(model, 2.7e-3)
+    assert res[-1].cut_depth == pytest.approx(2.7e-3, abs=2 * h)

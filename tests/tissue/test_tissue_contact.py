@@ -3,6 +3,8 @@ items 5-7)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -10,8 +12,8 @@ from analytics.halfspace import elastic_stress
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, TissueConfig, TissueModel
 from envs.tissue.blade import blade_core, signed_distance
-from envs.tissue.contact import nodal_forces
-from envs.tissue.kernels import _lu_solve_small, edge_normals, gaps
+from envs.tissue.contact import nodal_forces, solve_contact
+from envs.tissue.kernels import _lu_solve_small, contact_newton, edge_normals, gaps
 from envs.tissue.mesh import BONE, kerf_elements
 
 ELASTIC = PronyMaterial(E_inf=6.9e5, nu0=0.45)
@@ -298,3 +300,37 @@ def test_deep_jump_equals_the_same_jump_in_small_increments():
         small = model.jump((20e-3, z0 + (deep - z0) * k / 40))
     assert one.n_contact == small.n_contact == round(2 * B / 0.1e-3) + 1  # every node under it
     assert one.force[2] == pytest.approx(small.force[2], rel=1e-9)
+
+
+def test_contact_at_a_kink_of_the_law_is_solved_by_the_potential_globalization():
+    """A condensed contact problem captured from a slow press at `train` (0.2 mm/s, 0.25 mm
+    above the bone; 7 candidate nodes, 3 in contact, mu 0.30) whose face node at the bevel's
+    shoulder sits at the tangent point of its 25 um rounding: Newton on |R|^2 stalls there at
+    ~1e-6 m (the full step, linearised on the flat side, raises |R| tenfold), from the warm
+    start and from u_free alike. contact_solve's potential-globalized fallback
+    (kernels.contact_newton_energy) must solve it; before it, contact_solve raised. The
+    solution is checked against the NumPy contact law (contact.nodal_forces), independent of
+    the kernels: the condensed equation u = u_free + W f(u) to 10x the solver's tolerance
+    (the force is k_n ~ 3e8 N/m^2 times the displacement error), and the Coulomb law per node
+    (|f_T| = mu f_N when slipping, <= when sticking) to 1e-9 relative."""
+    d = np.load(Path(__file__).with_name("data") / "contact_kink_problem.npz")
+    args = (d["X"], d["u_free"])
+    blade, V, NR, r = d["blade"], d["V"], d["NR"], float(d["r"])
+    kn, kt, mu, tol = d["kn"], d["kt"], float(d["mu"]), float(d["tol"])
+    for start in (d["u_start"], d["u_free"]):  # the precondition: plain Newton stalls
+        out = contact_newton(*args, start, d["W"], blade, V, NR, r, d["anchors"], kn, kt, mu,
+                             tol, 200, np.zeros((0, 0)), False)
+        assert not out[9] and out[8] > 1e3 * tol
+    sol = solve_contact(*args, d["W"], blade, V, r, d["anchors"], kn, kt, mu, tol, 40,
+                        u_start=d["u_start"], normals=NR)
+    assert sol.active.sum() == 3
+    f, _, gap, n2, _, pn, slip = nodal_forces(d["X"], sol.u, blade, V, r, d["anchors"], kn, kt,
+                                              mu, want_jac=False)
+    assert np.allclose(f, sol.f, rtol=1e-9, atol=1e-9 * np.abs(sol.f).max())
+    resid = sol.u - d["u_free"] - (d["W"] @ f.ravel()).reshape(-1, 3)
+    assert np.abs(resid).max() <= 10 * tol
+    fn = np.einsum("ij,ij->i", f[:, :2], n2)
+    ft = np.linalg.norm(f - fn[:, None] * np.column_stack([n2, np.zeros(len(n2))]), axis=1)
+    act = gap < 0
+    assert np.all(ft[act] <= mu * fn[act] * (1 + 1e-9))
+    assert np.allclose(ft[act & slip], mu * fn[act & slip], rtol=1e-9)
