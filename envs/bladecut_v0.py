@@ -17,7 +17,7 @@ v_z = a_z * max_press_speed (> 0 presses deeper, < 0 withdraws) and v_x = a_x * 
 The drives are proportional-integral velocity servos with force limits (docs/coupling.md): in
 free motion and in steady cutting the blade moves at the commanded speed; against the bone the
 force rises with the servo's compliance (1 / kp = 4 um/N along z) up to its force limit.
-A non-finite action raises ValueError.
+A non-finite or non-real action (complex, text) raises ValueError naming ``action``.
 
 Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
 :attr:`BladeCutEnv.obs_slices`), only what a real robot measures:
@@ -87,6 +87,7 @@ from __future__ import annotations
 import math
 import os
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import replace
 
 import gymnasium as gym
@@ -121,12 +122,23 @@ END_FLAGS: tuple[str, ...] = ("bone_chip_end", "bone_contact_end", "cut_through"
 #: The bone events an episode can end on (``terminate_on``; None: neither).
 TERMINATE_ON: tuple[str | None, ...] = ("chip", "touch", None)
 
-# lower bound of each randomized parameter (tissue_thickness: from the fidelity) and whether the
-# bound itself is allowed; upper bounds are +inf except tissue_thickness (the blade height)
-_LOWER: dict[str, tuple[float, bool]] = {
-    "modulus_scale": (0.0, False), "relaxation_time_scale": (0.0, False), "tau_c": (0.0, False),
-    "G_c": (0.0, False), "mu": (0.0, True), "force_noise": (0.0, True),
-    "bone_strength": (0.0, False)}
+#: allowed values of each randomized parameter but tissue_thickness (whose bounds are
+#: MIN_THICKNESS and the blade height): (lower bound, whether it is allowed, upper bound,
+#: allowed). The upper bounds are physical limits, each a factor of several beyond the soft
+#: tissues it could stand for (docs/environment.md, "Domain randomization"): tissue 10 times
+#: stiffer than the preset (E(0) = 6.9 MPa, cartilage), relaxation 100 times slower (times of
+#: hours: elastic within an episode), a Tresca initiation stress of 10 MPa (tendon's
+#: tensile strength), a fracture energy of 10 kJ/m^2 (above the highest reported for muscle, 8),
+#: a friction coefficient of 2 (knife-food fits reach 1), a sensor noise of 1 N rms (as large as
+#: the cutting force) and a bone strength of 500 MPa (twice the strongest cortical bone's).
+_BOUNDS: dict[str, tuple[float, bool, float, bool]] = {
+    "modulus_scale": (0.0, False, 10.0, True),
+    "relaxation_time_scale": (0.0, False, 100.0, True),
+    "tau_c": (0.0, False, 10e6, True),
+    "G_c": (0.0, False, 10e3, True),
+    "mu": (0.0, True, 2.0, True),
+    "force_noise": (0.0, True, 1.0, True),
+    "bone_strength": (0.0, False, 500e6, True)}
 
 #: thinnest tissue a scene accepts, m: ROWS_MIN rows of the finest preset's elements (a tissue
 #: thinner than ROWS_MIN h_cut of the chosen preset is meshed with ROWS_MIN rows)
@@ -150,9 +162,10 @@ def _number(name: str, value, low: float, high: float = np.inf, *, low_open: boo
     return in_range(name, v, low, high, low_open=low_open, high_open=high_open)
 
 
-def _range(name: str, value, low: float, high: float, low_closed: bool) -> tuple[float, float]:
-    """Validate a (low, high) pair with low <= high inside [low, high] (low open unless
-    ``low_closed``); ValueError naming ``name`` and the allowed interval."""
+def _range(name: str, value, low: float, high: float, low_closed: bool,
+           high_closed: bool = True) -> tuple[float, float]:
+    """Validate a (low, high) pair with low <= high inside [low, high] (each bound open unless
+    ``low_closed``, ``high_closed``); ValueError naming ``name`` and the allowed interval."""
     try:
         a = finite_array(name, value).reshape(-1)
     except (TypeError, ValueError):
@@ -161,7 +174,7 @@ def _range(name: str, value, low: float, high: float, low_closed: bool) -> tuple
     if a.shape != (2,) or a[0] > a[1]:
         raise ValueError(f"{name} must be a pair (low, high) with low <= high, got {value!r}")
     for v in a:
-        in_range(name, v, low, high, low_open=not low_closed, high_open=False)
+        in_range(name, v, low, high, low_open=not low_closed, high_open=not high_closed)
     return float(a[0]), float(a[1])
 
 
@@ -176,7 +189,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         grades its rows toward the bone and releases the cut front gradually, keeping the
         bone-approach signal of `accurate`: the training configs' preset, docs/cutting.md
         section 6a).
-    frame_skip : MuJoCo substeps of 1 ms per env step (integer >= 1); control period
+    frame_skip : MuJoCo substeps of 1 ms per env step (integer >= 1, not a bool); control period
         dt = frame_skip ms (default 10 ms).
     max_press_speed : blade speed along z at |a_z| = 1, m/s, in (0, 0.05] (the z servo's command
         range); default 0.02 (0.2 mm per 10 ms period).
@@ -195,10 +208,11 @@ class BladeCutEnv(gym.Env, EzPickle):
     edge_radius : radius of the blade's edge in the chip model, m, > 0; default 25e-6, the
         preset blade's (``envs.tissue.presets.CUTTING_BLADE``; docs/environment.md).
     bone_strength_range : compressive strength of the bone (the chip threshold of the edge
-        pressure), Pa, > 0, drawn uniformly at reset; default (100e6, 200e6), cortical bone
-        (docs/environment.md, "Bone chip").
+        pressure), Pa, in (0, 500e6], drawn uniformly at reset; default (100e6, 200e6),
+        cortical bone (docs/environment.md, "Bone chip").
     terminate_on_cut_through : end the episode once the uncut tissue under the cut is at most
-        ``cut_through_margin`` (default False: that end would reveal the bone's position).
+        ``cut_through_margin`` (True or False; default False: that end would reveal the
+        bone's position).
     cut_through_margin : uncut tissue thickness, m, >= 0, below which the cut counts as through
         (``info["is_success"]`` and the optional termination); default 0.2e-3.
     withdraw_height : the episode ends when the edge is more than this above the undeformed
@@ -210,13 +224,16 @@ class BladeCutEnv(gym.Env, EzPickle):
         element rows: a tissue thinner than 8 h_cut of the preset (fast: 5 mm, default: 2 mm,
         accurate: 1 mm) is meshed with 8 rows (``envs.tissue.presets.preset_h_cut``).
     modulus_scale_range : factor on every Prony modulus (E_inf and the E_i; K if given) of the
-        preset tissue, > 0; default (0.7, 1.3): piece-to-piece stiffness scatter.
-    relaxation_time_scale_range : factor on the Prony relaxation times, > 0; default (0.5, 2).
-    tau_c_range : critical Tresca stress of cut initiation, Pa, > 0; default (15e3, 35e3)
-        around the preset's 25 kPa.
-    G_c_range : fracture energy, J/m^2, > 0; default (300, 700) around the preset's 500.
-    mu_range : blade-tissue Coulomb friction coefficient, >= 0; default (0.2, 0.4) around 0.3.
-    force_noise_range : standard deviation of the force sensor noise, N, >= 0; default
+        preset tissue, in (0, 10]; default (0.7, 1.3): piece-to-piece stiffness scatter.
+    relaxation_time_scale_range : factor on the Prony relaxation times, in (0, 100]; default
+        (0.5, 2).
+    tau_c_range : critical Tresca stress of cut initiation, Pa, in (0, 10e6]; default
+        (15e3, 35e3) around the preset's 25 kPa.
+    G_c_range : fracture energy, J/m^2, in (0, 10e3]; default (300, 700) around the preset's
+        500.
+    mu_range : blade-tissue Coulomb friction coefficient, in [0, 2]; default (0.2, 0.4) around
+        0.3.
+    force_noise_range : standard deviation of the force sensor noise, N, in [0, 1]; default
         (0.01, 0.1) (a small F/T sensor's resolution to a noisy cell).
     force_history : number of previous force readings in the observation, integer >= 0;
         default 4.
@@ -254,7 +271,7 @@ class BladeCutEnv(gym.Env, EzPickle):
                  camera: str = "oblique"):
         args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         EzPickle.__init__(self, **args)
-        if fidelity not in FIDELITIES:
+        if not isinstance(fidelity, str) or fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {sorted(FIDELITIES)}, got {fidelity!r}")
         self.fidelity = fidelity
         self._base = cutting_config(fidelity)
@@ -269,6 +286,9 @@ class BladeCutEnv(gym.Env, EzPickle):
         #: contact modulus of the steel blade on the bone, Pa
         self.contact_modulus = edge_contact.contact_modulus(
             edge_contact.STEEL_E, edge_contact.STEEL_NU, b.bone_E, b.bone_nu)
+        if not isinstance(terminate_on_cut_through, (bool, np.bool_)):
+            raise ValueError(f"terminate_on_cut_through must be True or False, "
+                             f"got {terminate_on_cut_through!r}")
         self.terminate_on_cut_through = bool(terminate_on_cut_through)
         self.cut_through_margin = _number("cut_through_margin", cut_through_margin, 0.0,
                                           low_open=False)
@@ -289,9 +309,10 @@ class BladeCutEnv(gym.Env, EzPickle):
         h_min = MIN_THICKNESS
         th = _range("thickness_range", thickness_range, h_min, np.inf, True)
         self._ranges: dict[str, tuple[float, float]] = {"tissue_thickness": th}
-        for name, (low, closed) in _LOWER.items():
-            self._ranges[name] = _range(f"{name}_range", args[f"{name}_range"], low, np.inf,
-                                        closed)
+        for name, (low, low_closed, high, high_closed) in _BOUNDS.items():
+            self._ranges[name] = _range(f"{name}_range", args[f"{name}_range"], low, high,
+                                        low_closed, high_closed)
+        frame_skip = self._count("frame_skip", frame_skip, 1)
         self._cache: OrderedDict[TissueConfig, CoupledBladeTissue] = OrderedDict()
         # a first model (the thinnest tissue, the cheapest) for the scene's constants
         self._params = {k: float(0.5 * (lo + hi)) for k, (lo, hi) in self._ranges.items()}
@@ -375,6 +396,9 @@ class BladeCutEnv(gym.Env, EzPickle):
         ``self.np_random``; ``options`` = {name: value} fixes any of them, within the bounds of
         the corresponding ``*_range`` argument) and reset the blade 1 mm above the tissue."""
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be None or a mapping {{name: value}} of parameters "
+                             f"of {list(RANDOMIZED)}, got {options!r}")
         fixed = dict(options or {})
         unknown = sorted(set(fixed) - set(RANDOMIZED))
         if unknown:
@@ -386,8 +410,9 @@ class BladeCutEnv(gym.Env, EzPickle):
                 lo, hi = MIN_THICKNESS, self._max_thickness
                 p[k] = _number(k, v, lo, hi, low_open=False, high_open=False)
             else:
-                low, closed = _LOWER[k]
-                p[k] = _number(k, v, low, low_open=not closed)
+                low, low_closed, high, high_closed = _BOUNDS[k]
+                p[k] = _number(k, v, low, high, low_open=not low_closed,
+                               high_open=not high_closed)
         self._params = {k: float(v) for k, v in p.items()}  # (floats: copied into info)
         self._coupled = self._coupled_for(self._tissue_config(p), self.frame_skip)
         self._start_episode(self._coupled.reset())
@@ -409,7 +434,10 @@ class BladeCutEnv(gym.Env, EzPickle):
         self._ends = dict.fromkeys(END_FLAGS, False)
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "iuf":  # a cast would drop an imaginary part, or fail unnamed
+            raise ValueError(f"action must be 2 real numbers in [-1, 1], got {action!r}")
+        a = a.astype(np.float64, copy=False)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got shape {a.shape}")
         a0, a1 = a.tolist()

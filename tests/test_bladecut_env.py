@@ -263,6 +263,19 @@ def test_reward_terms_sum_to_the_reward():
     (dict(render_mode="video"), "render_mode"),
     (dict(width=10), "width"),
     (dict(camera="top"), "camera"),
+    (dict(frame_skip=True), "frame_skip"),  # a bool is not a count (True would be 1)
+    (dict(frame_skip=2.0), "frame_skip"),
+    (dict(terminate_on="no"), "terminate_on"),
+    (dict(terminate_on_cut_through="no"), "terminate_on_cut_through"),  # bool("no") is True
+    (dict(fidelity=["fast"]), "fidelity"),  # unhashable: was a TypeError of the dict lookup
+    # the physical upper bounds (docs/environment.md, "Domain randomization")
+    (dict(modulus_scale_range=(1.0, 1e6)), "modulus_scale_range"),
+    (dict(relaxation_time_scale_range=(1.0, 101.0)), "relaxation_time_scale_range"),
+    (dict(tau_c_range=(15e3, 1e15)), "tau_c_range"),
+    (dict(G_c_range=(300.0, 10.1e3)), "G_c_range"),
+    (dict(mu_range=(0.2, 1e6)), "mu_range"),
+    (dict(force_noise_range=(0.01, 1.5)), "force_noise_range"),
+    (dict(bone_strength_range=(100e6, 600e6)), "bone_strength_range"),
 ])
 def test_bad_constructor_arguments_name_the_argument(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -274,11 +287,35 @@ def test_bad_constructor_arguments_name_the_argument(kwargs, name):
     ({"tissue_thickness": 0.5e-3}, "tissue_thickness"),  # < MIN_THICKNESS = 1 mm
     ({"G_c": -5.0}, "G_c"),
     ({"force_noise": np.nan}, "force_noise"),
+    ({"mu": 1e6}, "mu"),  # above the physical upper bound of mu_range's
+    ({"tau_c": 1e15}, "tau_c"),
+    ("abc", "options"),
+    ([("mu", 0.3)], "options"),
 ])
 def test_bad_reset_options_name_the_option(options, name):
     env = BladeCutEnv(fidelity="fast")
     with pytest.raises(ValueError, match=name):
         env.reset(seed=0, options=options)
+
+
+def test_the_upper_bounds_themselves_are_allowed():
+    """Every bound of _BOUNDS is closed at the top: a range reaching it builds, an option
+    equal to it resets to it."""
+    env = BladeCutEnv(fidelity="fast", mu_range=(0.0, 2.0), G_c_range=(300.0, 10e3),
+                      bone_strength_range=(100e6, 500e6), force_noise_range=(0.0, 1.0))
+    _, info = env.reset(seed=0, options={"mu": 2.0, "modulus_scale": 10.0})
+    assert info["mu"] == 2.0 and info["modulus_scale"] == 10.0
+
+
+@pytest.mark.parametrize("action", ["ab", np.array([1j, 0.0]), [1j, 0], [True, False],
+                                    [None, 0.0], {"a_z": 0.0}])
+def test_bad_actions_name_the_action(action):
+    """Text, complex (whose cast to float would drop the imaginary part: [1j, 0] became
+    [0, 0]), booleans and objects are refused, naming the action."""
+    env = BladeCutEnv(fidelity="fast")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
 
 
 def test_vector_envs_agree_with_each_other():
