@@ -15,7 +15,8 @@ reads ``data.csv`` (see :func:`analytics.fitting.read_relaxation_csv`), fits eac
 * ``DIR/prony_fit.png``: data with each fitted curve (as the source's Figure 6.4) above a panel
   of residuals.
 
-Exit code 0 on success, 2 for a missing file or bad input (message on stderr).
+Exit code 0 on success, 2 for a missing file, bad input (relaxation data must be positive) or
+an ``--out`` that is an existing file (message on stderr).
 """
 
 from __future__ import annotations
@@ -103,12 +104,15 @@ def _plot(path: Path, t: np.ndarray, E: np.ndarray, fits: list[PronyFit], title:
 def run(args: argparse.Namespace) -> int:
     """Fit every requested order and write the JSON and PNG; returns the exit code."""
     try:
+        if args.out.exists() and not args.out.is_dir():
+            raise ValueError(f"--out {args.out} is an existing file, not a folder: choose "
+                             f"another output folder")
         t, E = read_relaxation_csv(args.csv, strain=args.strain)
         fits = [fit_prony(t, E, n, nu0=args.nu0, E_inf=args.e_inf) for n in args.terms]
-    except (FileNotFoundError, ValueError) as exc:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except (OSError, ValueError) as exc:  # OSError: a missing file, an unwritable --out
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
     report = {
         "source": str(args.csv),
         "units": {"t": "s", "moduli": "Pa", "tau": "s"},

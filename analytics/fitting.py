@@ -111,6 +111,18 @@ def _standard_errors(jac: NDArray[np.float64], rss: float) -> NDArray[np.float64
     return np.sqrt(rss / (m - p) * np.diag(cov_scaled)) / norms
 
 
+def _check_positive(name: str, t: NDArray[np.float64], E: NDArray[np.float64]) -> None:
+    """ValueError naming ``name`` unless every relaxation modulus ``E`` (Pa, at times ``t``, s)
+    is positive: data of the wrong sign (a compression test's negative stress without its
+    negative strain, a sign slip) would otherwise fit to all-zero moduli."""
+    bad = np.flatnonzero(E <= 0.0)
+    if bad.size:
+        raise ValueError(
+            f"{name} must be a positive relaxation modulus (Pa): {bad.size} of {E.size} samples "
+            f"are <= 0, the first {float(E[bad[0]]):.6g} Pa at t = {float(t[bad[0]]):.6g} s"
+        )
+
+
 def fit_prony(
     t: ArrayLike,
     E: ArrayLike,
@@ -124,7 +136,8 @@ def fit_prony(
     Parameters
     ----------
     t : sample times, s, shape (m,), strictly increasing, >= 0.
-    E : relaxation modulus at ``t``, Pa, shape (m,), finite.
+    E : relaxation modulus at ``t``, Pa, shape (m,), finite and positive (every term of the
+        series is >= 0 and E_inf > 0, so a sample <= 0 cannot be fitted: it raises).
     n_terms : number of Prony terms N, 1 <= N <= 6.
     nu0 : instantaneous Poisson ratio given to the fitted material, (-1, 0.5).
     E_inf : fix the long-time modulus (Pa, > 0) instead of fitting it.
@@ -138,6 +151,7 @@ def fit_prony(
     data = finite_array("E", E)
     if data.shape != times.shape:
         raise ValueError(f"E must have the same shape as t {times.shape}, got {data.shape}")
+    _check_positive("E", times, data)
     if isinstance(n_terms, bool) or not isinstance(n_terms, (int, np.integer)):
         raise ValueError(f"n_terms must be an integer in [1, {MAX_TERMS}], got {n_terms!r}")
     n = int(in_range("n_terms", n_terms, 1, MAX_TERMS, low_open=False, high_open=False))
@@ -154,9 +168,7 @@ def fit_prony(
     span = times[-1] - times[0]
     dt_min = float(np.diff(times).min())
     log_lo, log_hi = np.log(dt_min / 10.0), np.log(10.0 * span)
-    scale = float(np.max(np.abs(data)))
-    if scale == 0.0:
-        raise ValueError("E must not be identically zero")
+    scale = float(np.max(data))
     target = data - fixed_inf
     n_mod = n + int(fit_inf)
 
@@ -239,7 +251,8 @@ def read_relaxation_csv(
     second column is a stress in Pa and is divided by it; otherwise it is the modulus in Pa.
 
     Returns ``(t, E)``, each of shape (m,), in s and Pa. Raises FileNotFoundError for a missing
-    file and ValueError for malformed content.
+    file and ValueError for malformed content, naming the file, the line or the column (E must
+    be positive: a relaxation modulus).
     """
     file = Path(path)
     if not file.is_file():
@@ -268,4 +281,6 @@ def read_relaxation_csv(
         if eps == 0.0:
             raise ValueError("strain must be finite and nonzero, got 0.0")
         value = value / eps
+    column = "column 2 (modulus)" if strain is None else f"column 2 (stress) / strain {eps!r}"
+    _check_positive(f"path {file}: {column}", t, value)
     return t, value

@@ -94,6 +94,9 @@ def test_unidentifiable_third_term_gives_infinite_or_large_stderr() -> None:
         (T[:5], E_NOISY[:5], 2, {}, "t must hold more than 5 samples"),
         (T, E_NOISY, 2, {"E_inf": -1.0}, "E_inf"),
         (T, E_NOISY, 2, {"nu0": 0.5}, "nu0"),
+        # all negative: was an all-zero fit (R^2 = -2.1 through the CLI)
+        (T, -E_NOISY, 2, {}, r"E must be a positive .* 3301 of 3301 samples"),
+        (T, np.where(T == T[7], 0.0, E_NOISY), 2, {}, "1 of 3301 samples are <= 0, the first 0 Pa"),
     ],
 )
 def test_invalid_input_raises(t, E, n, kwargs, param) -> None:
@@ -153,6 +156,23 @@ def test_cli_end_to_end(tmp_path: Path) -> None:
     assert len(n2["shear"]["tau_j"]) == 2
     png = (out / "prony_fit.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
+
+
+def test_cli_refuses_negative_data_and_an_out_that_is_a_file(tmp_path: Path, capsys) -> None:
+    csv_path = tmp_path / "neg.csv"
+    rows = "\n".join(f"{t:.6g},{-e:.9g}" for t, e in zip(T[::4], E_NOISY[::4]))
+    csv_path.write_text("t,E\n" + rows + "\n")
+    assert _cli(["fit", str(csv_path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "neg.csv: column 2 (modulus) must be a positive" in err
+    assert _cli(["fit", str(csv_path), "--strain", "-0.05", "--out", str(tmp_path / "o")]) == 0
+    capsys.readouterr()  # negative stress at a negative (compressive) strain: fine
+    taken = tmp_path / "taken"
+    taken.write_text("not a folder")
+    assert _cli(["fit", str(csv_path), "--strain", "-0.05", "--out", str(taken)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out ") and "taken is an existing file" in err
+    assert taken.read_text() == "not a folder"
 
 
 def test_cli_missing_file_is_a_clear_error(tmp_path: Path, capsys) -> None:
