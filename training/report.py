@@ -31,6 +31,7 @@ import yaml  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from training.config import RunConfig  # noqa: E402
+from training.history import RUN_STEPS, monitor_episodes  # noqa: E402
 from training.rollout import EpisodeRecord, PolicySpec, controller_for, make_env  # noqa: E402
 from training.scenarios import Scenario  # noqa: E402
 
@@ -54,11 +55,11 @@ def _color(label: str, labels: list[str]) -> str:
 
 # ---------------------------------------------------------------------------- data
 def learning_curves(run_dir: Path, config: RunConfig) -> dict[int, dict[str, list[float]]]:
-    """Seed -> the training episodes (``train_steps``: cumulative env steps at each episode's
-    end, ``train_return``) from the Monitor files, and the validation evaluations
-    (``val_steps``, ``val_return`` mean and ``val_return_std`` over the validation scenarios,
-    ``val_success`` rate) from EvalCallback's ``evaluations.npz``. Seeds without data are
-    left out."""
+    """Seed -> the training episodes (``train_steps``: the run's cumulative env steps at each
+    episode's end, the Monitor files' ``run_steps``, which a resume continues; ``train_return``)
+    in step order, and the validation evaluations (``val_steps``, ``val_return`` mean and
+    ``val_return_std`` over the validation scenarios, ``val_success`` rate) from EvalCallback's
+    ``evaluations.npz``. Seeds without data are left out."""
     import pandas as pd
 
     out = {}
@@ -67,8 +68,9 @@ def learning_curves(run_dir: Path, config: RunConfig) -> dict[int, dict[str, lis
         c: dict[str, list[float]] = {}
         monitors = sorted((d / "monitor").glob("*.monitor.csv"))
         if monitors:
-            df = pd.concat([pd.read_csv(m, skiprows=1) for m in monitors]).sort_values("t")
-            c["train_steps"] = np.cumsum(df["l"].to_numpy()).astype(float).tolist()
+            df = pd.concat([monitor_episodes(m, config.n_envs)[1] for m in monitors])
+            df = df.sort_values(RUN_STEPS, kind="stable")
+            c["train_steps"] = df[RUN_STEPS].astype(float).tolist()
             c["train_return"] = df["r"].astype(float).tolist()
         npz = d / "eval" / "evaluations.npz"
         if npz.is_file():

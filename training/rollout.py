@@ -12,7 +12,9 @@ baselines are deterministic and stateless by construction.
 
 from __future__ import annotations
 
+import pickle
 import zipfile
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +30,8 @@ from training.config import ALGOS, RunConfig
 from training.scenarios import Scenario
 
 __all__ = ["Controller", "PolicySpec", "EpisodeRecord", "END_REASONS", "algo_class",
-           "baseline_controller", "load_policy", "controller_for", "make_env", "run_episode"]
+           "baseline_controller", "check_model_archive", "load_model", "load_vecnormalize",
+           "load_policy", "controller_for", "make_env", "run_episode"]
 
 #: a trained policy on disk: (model .zip, VecNormalize .pkl or None)
 PolicySpec = tuple[Path, Path | None]
@@ -129,20 +132,37 @@ def _check_space(what: str, path: Path, saved: gym.spaces.Box, env_space: gym.sp
             f"force_history or the speeds) - evaluate it with its own run's config")
 
 
-def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None, env: gym.Env,
-                algo: str = "ppo") -> Controller:
-    """A saved model of ``algo`` (``.zip``; a key of ``training.config.ALGOS``) and its
-    VecNormalize statistics (``.pkl``; None: trained without) as a deterministic controller for
-    ``env``. FileNotFoundError names a missing file; ValueError says when a file is not a model
-    of ``algo`` or was trained for another observation or action space."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+def check_model_archive(path: str | Path, what: str = "stable-baselines3 model") -> None:
+    """FileNotFoundError if ``path`` is missing, ValueError naming it (and ``what`` it should
+    be) if it is not a complete stable-baselines3 archive. (A truncated one may still open as
+    a zip: the policy's own archive inside it ends with a directory of its own, without SB3's
+    ``data`` entry.)"""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"model file not found: {path}")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names, bad = set(z.namelist()), z.testzip()
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as e:
+        raise ValueError(f"{path} is damaged (truncated?) or not a {what}: not a readable "
+                         f"zip archive ({e})") from None
+    if not {"data", "policy.pth"} <= names:
+        raise ValueError(f"{path} is damaged (truncated?) or not a {what}: it lacks the "
+                         f"'data' and 'policy.pth' entries of a stable-baselines3 model")
+    if bad is not None:
+        raise ValueError(f"{path} is damaged: its entry {bad!r} fails its CRC check")
 
+
+def load_model(model_path: str | Path, algo: str = "ppo", **kwargs: Any):
+    """The saved model ``model_path`` (``.zip``) of ``algo`` (a key of
+    ``training.config.ALGOS``) on the CPU; ``kwargs`` go to its class's ``load`` (``env``...).
+    FileNotFoundError names a missing file, ValueError a damaged one or one that is not a model
+    of ``algo``."""
     cls = algo_class(algo)
     model_path = Path(model_path)
-    if not model_path.is_file():
-        raise FileNotFoundError(f"model file not found: {model_path}")
+    check_model_archive(model_path, f"{_ALGO_NAMES[algo]} model")
     try:
-        model = cls.load(model_path, device="cpu")
+        model = cls.load(model_path, device="cpu", **kwargs)
     except (zipfile.BadZipFile, KeyError, ValueError, RuntimeError, TypeError,
             AttributeError) as e:
         raise ValueError(f"{model_path} is not a {_ALGO_NAMES[algo]} model (the config's algo "
@@ -153,18 +173,50 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None, en
         raise ValueError(f"{model_path} is not a {_ALGO_NAMES[algo]} model (the config's algo "
                          f"{algo!r}): its policy is a {type(model.policy).__name__}, not a "
                          f"{expected.__name__}")
+    return model
+
+
+def load_vecnormalize(path: str | Path, venv):
+    """The VecNormalize statistics ``path`` (``.pkl``) around the VecEnv ``venv``.
+    FileNotFoundError names a missing file, ValueError a damaged one (a truncated pickle) or
+    statistics of another observation shape."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"VecNormalize statistics not found: {path}")
+    try:
+        with path.open("rb") as f:
+            vn = pickle.load(f)
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError,
+            KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path} is damaged (truncated?) or not VecNormalize statistics: "
+                         f"{type(e).__name__}: {e}") from None
+    if not isinstance(vn, VecNormalize):
+        raise ValueError(f"{path} holds a {type(vn).__name__}, not VecNormalize statistics")
+    if vn.obs_rms.mean.shape != venv.observation_space.shape:
+        raise ValueError(f"{path} holds statistics of observations of shape "
+                         f"{vn.obs_rms.mean.shape}, the environment's have shape "
+                         f"{venv.observation_space.shape}")
+    vn.set_venv(venv)  # (what VecNormalize.load does after unpickling)
+    return vn
+
+
+def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None, env: gym.Env,
+                algo: str = "ppo") -> Controller:
+    """A saved model of ``algo`` (``.zip``; a key of ``training.config.ALGOS``) and its
+    VecNormalize statistics (``.pkl``; None: trained without) as a deterministic controller for
+    ``env``. FileNotFoundError names a missing file; ValueError says when a file is not a model
+    of ``algo`` or was trained for another observation or action space."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    model_path = Path(model_path)
+    model = load_model(model_path, algo)
     _check_space("observation", model_path, model.observation_space, env.observation_space)
     _check_space("action", model_path, model.action_space, env.action_space)
     normalize: Callable[[NDArray[np.float64]], NDArray[np.float64]] = lambda obs: obs
     if vecnormalize_path is not None:
-        vecnormalize_path = Path(vecnormalize_path)
-        if not vecnormalize_path.is_file():
-            raise FileNotFoundError(f"VecNormalize statistics not found: {vecnormalize_path}")
-        vn = VecNormalize.load(str(vecnormalize_path), DummyVecEnv([lambda: env]))
-        if vn.obs_rms.mean.shape != env.observation_space.shape:
-            raise ValueError(f"{vecnormalize_path} holds statistics of observations of shape "
-                             f"{vn.obs_rms.mean.shape}, the environment's have shape "
-                             f"{env.observation_space.shape}")
+        vn = load_vecnormalize(vecnormalize_path, DummyVecEnv([lambda: env]))
         vn.training, vn.norm_reward = False, False  # evaluation mode: frozen statistics
         normalize = vn.normalize_obs
     return _Policy(model, normalize)
