@@ -10,9 +10,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -26,7 +32,10 @@ from training.scenarios import (TEST_SEED, VALIDATION_SEED, ScenarioCycle, param
                                 scenario_set)
 from training.stats import (bootstrap_ci, iqm, stratified_bootstrap_ci, summarize,
                             summarize_rate, wilson_ci)
-from training.train import main as train_main, resume_point, train
+from training import train as train_module
+from training.history import RUN_STEPS, best_history_paths, cut_back, monitor_episodes
+from training.report import learning_curves
+from training.train import main as train_main, resume_point, saved_steps, train
 
 CONFIGS = Path(__file__).resolve().parents[1] / "training" / "configs"
 
@@ -359,12 +368,177 @@ def test_resume_continues_from_the_final_model(tiny_run, tmp_path):
     with pytest.raises(ValueError, match="n_envs"):
         train(config.with_changes(n_envs=2), run, resume=True, progress_bar=False)
     assert resume_point(run / "seed_0")[0] == run / "seed_0" / "model.zip"
+    assert resume_point(run / "seed_0")[2] == 256
     (model,) = train(config.with_changes(n_timesteps=320), run, resume=True,
                      progress_bar=False)
     from stable_baselines3 import PPO
 
     assert PPO.load(model, device="cpu").num_timesteps == 320  # one more rollout of 64
     assert load_config(run / "config.yaml").n_timesteps == 320
+
+
+# ---------------------------------------------------------------------------- interrupt, resume
+class _SignalAt(gym.Wrapper):
+    """A training env that sends ``signum`` to its own process at its ``at``-th step: the
+    real handler then stops the run (a DummyVecEnv steps in the main thread)."""
+
+    def __init__(self, env, at: int, signum: int):
+        super().__init__(env)
+        self.at, self.signum, self.steps = at, signum, 0
+
+    def step(self, action):
+        out = self.env.step(action)
+        self.steps += 1
+        if self.steps == self.at:
+            signal.raise_signal(self.signum)
+        return out
+
+
+def _history(seed_dir: Path) -> dict:
+    """The records of a seed folder: evaluations (timesteps, mean returns) and the Monitor
+    episodes (return, length, run_steps) of each environment."""
+    with np.load(seed_dir / "eval" / "evaluations.npz") as e:
+        ev = (e["timesteps"].tolist(), e["results"].mean(axis=1).tolist())
+    mon = {m.name: monitor_episodes(m, 1)[1][["r", "l", RUN_STEPS]].to_numpy()
+           for m in sorted((seed_dir / "monitor").glob("*.monitor.csv"))}
+    return {"evaluations": ev, "monitor": mon}
+
+
+def _check_one_history(seed_dir: Path, reference: Path, upto: int, final: int) -> None:
+    """``seed_dir`` (interrupted at ``upto``, then resumed) against the uninterrupted run
+    ``reference`` of the same seed and config: the same final step count and validation
+    schedule, a best model that is the best of the record, the Monitor episodes in step order
+    and, up to ``upto`` (before the interrupt, deterministic), equal to the reference's."""
+    got, ref = _history(seed_dir), _history(reference)
+    assert saved_steps(seed_dir / "model.zip") == saved_steps(reference / "model.zip") == final
+    assert got["evaluations"][0] == ref["evaluations"][0]  # no repeated or shifted timestep
+    ts, means = got["evaluations"]
+    assert saved_steps(seed_dir / "best" / "best_model.zip") == ts[int(np.argmax(means))]
+    assert (seed_dir / "best" / "vecnormalize.pkl").is_file()
+    assert all(t > upto or m == mr for t, m, mr in zip(ts, means, ref["evaluations"][1]))
+    for name, rows in got["monitor"].items():
+        steps = rows[:, 2]
+        assert np.all(np.diff(steps) > 0) and steps[-1] <= final, name
+        before = ref["monitor"][name]
+        np.testing.assert_array_equal(rows[steps <= upto], before[before[:, 2] <= upto])
+        t = monitor_episodes(seed_dir / "monitor" / name, 1)[1]["t"].to_numpy()
+        assert np.all(np.diff(t) >= 0), name  # the resumed Monitor continues the time
+    curves = learning_curves(seed_dir.parent, load_config(seed_dir.parent / "config.yaml"))
+    assert np.all(np.diff(curves[0]["train_steps"]) >= 0)
+    assert curves[0]["train_steps"][-1] <= final
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_saves_a_checkpoint_and_resume_continues_one_history(
+        tiny_run, tmp_path, monkeypatch, capsys, signum):
+    """A signal at a random step of a tiny run (the real handler, in-process): exit status
+    128 + signum, one line naming the interrupted checkpoint and the resume command, the
+    folder cut back to the checkpoint; the resumed run matches the uninterrupted one."""
+    # a random moment; SIGNAL_AT=<step> repeats one (it is printed on failure)
+    at = int(os.environ.get("SIGNAL_AT") or np.random.default_rng().integers(1, 256))
+    print(f"signal at step {at}")
+    monitored = train_module._monitored_env
+    monkeypatch.setattr(train_module, "_monitored_env",
+                        lambda *a: _SignalAt(monitored(*a), at, signum))
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    run = tmp_path / "run"
+    args = ["--config", str(cfg), "--out", str(run), "--no-progress-bar"]
+    assert train_main(args) == 128 + signum
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    err = capsys.readouterr().err.strip().splitlines()
+    name = signal.Signals(signum).name
+    assert len(err) == 1 and err[0].startswith(f"interrupted by {name}: "), err
+    assert err[0].endswith("--resume"), err
+    # the rollout of 64 steps under way is not learned from: the interrupted checkpoint is its
+    # start, unless the periodic checkpoint (every 128) of the same step is later
+    rollout, periodic = 64 * ((at - 1) // 64), 128 * (at // 128)
+    upto = max(rollout, periodic)
+    seed = run / "seed_0"
+    point = resume_point(seed)
+    assert (0 if point is None else saved_steps(point[0])) == upto
+    if rollout >= periodic and rollout > 0:
+        assert point[0].name == f"ppo_interrupted_{upto}_steps.zip"
+        assert str(point[0]) in err[0] and str(point[1]) in err[0]
+    else:
+        assert "nothing new to save" in err[0]
+    assert not (seed / "model.zip").exists()
+    monkeypatch.setattr(train_module, "_monitored_env", monitored)
+    assert train_main(args + ["--resume"]) == 0
+    _check_one_history(seed, tiny_run / "seed_0", upto, 256)
+
+
+def test_resume_from_an_older_checkpoint_cuts_the_records_back(tiny_run, tmp_path):
+    """The issue's case: killed (no interrupted checkpoint) after a validation that is newer
+    than the latest checkpoint. The resumed run's record has each timestep once, and the
+    Monitor episodes of the discarded branch are gone."""
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("report"))
+    seed = run / "seed_0"
+    for f in ("model.zip", "vecnormalize.pkl", "checkpoints/ppo_256_steps.zip",
+              "checkpoints/ppo_vecnormalize_256_steps.pkl"):
+        (seed / f).unlink()
+    assert resume_point(seed)[2] == 128
+    assert train_main(["--config", str(run / "config.yaml"), "--out", str(run), "--resume",
+                       "--no-progress-bar"]) == 0
+    _check_one_history(seed, tiny_run / "seed_0", 128, 256)
+
+
+def test_cut_back_restores_the_best_model_of_the_kept_record(tiny_run, tmp_path):
+    """A best model found after the cut (here at 256) gives way to the best of the evaluations
+    kept (at 128), from best/history; the copies after the cut are removed."""
+    seed = tmp_path / "seed_0"
+    shutil.copytree(tiny_run / "seed_0", seed)
+    best = seed / "best"
+    np.savez(seed / "eval" / "evaluations.npz", timesteps=np.array([128, 256]),
+             results=np.array([[1.0, 2.0], [3.0, 4.0]]), ep_lengths=np.full((2, 2), 60))
+    for step in (128, 256):
+        for f in best_history_paths(best, step):
+            assert f.is_file(), f
+    shutil.copyfile(best_history_paths(best, 256)[0], best / "best_model.zip")
+    cut_back(seed, 192, 1)
+    assert (best / "best_model.zip").read_bytes() == best_history_paths(best, 128)[0].read_bytes()
+    assert saved_steps(best / "best_model.zip") == 128
+    assert not any(f.exists() for f in best_history_paths(best, 256))
+    with np.load(seed / "eval" / "evaluations.npz") as e:
+        assert e["timesteps"].tolist() == [128] and e["results"].shape == (1, 2)
+    cut_back(seed, 64, 1)  # before any evaluation: no best model
+    assert not (best / "best_model.zip").exists() and not (best / "vecnormalize.pkl").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_of_a_subprocess_run_with_worker_processes(tmp_path, signum):
+    """As a user stops it: the signal (Ctrl-C: SIGINT) to the whole process group of a run
+    with two SubprocVecEnv workers at a random moment of training; exit 130 / 143, one line
+    and no traceback on stderr, then resume and compare with the uninterrupted run (~90 s)."""
+    config = _tiny(n_envs=2, vec_env="subproc", n_timesteps=1024, checkpoint_freq=384)
+    cfg = tmp_path / "sub.yaml"
+    cfg.write_text(yaml.safe_dump(config))
+    reference = tmp_path / "reference"
+    assert train_main(["--config", str(cfg), "--out", str(reference), "--no-progress-bar"]) == 0
+    run = tmp_path / "run"
+    args = ["--config", str(cfg), "--out", str(run), "--no-progress-bar"]
+    proc = subprocess.Popen([sys.executable, "-m", "training.train", *args],
+                            cwd=Path(__file__).resolve().parents[1], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monitor = run / "seed_0" / "monitor" / "1.monitor.csv"
+    while not monitor.exists() and proc.poll() is None:  # the workers are up
+        time.sleep(0.1)
+    delay = float(np.random.default_rng().uniform(0.5, 6.0))
+    print(f"signal {delay:.2f} s after the workers started")
+    time.sleep(delay)
+    os.killpg(proc.pid, signum)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum, (proc.returncode, out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"interrupted by {signal.Signals(signum).name}: "), err
+    latest = resume_point(run / "seed_0")
+    upto = 0 if latest is None else latest[2]
+    assert upto < 1024
+    assert train_main(args + ["--resume"]) == 0
+    _check_one_history(run / "seed_0", reference / "seed_0", upto, 1024)
 
 
 def test_incompatible_and_missing_models(tiny_run, tmp_path):

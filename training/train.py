@@ -205,11 +205,13 @@ class StopOnRequest(BaseCallback):
     def _on_step(self) -> bool:
         return self.stop.signum is None
 
-    def save_interrupted(self, checkpoints: Path, after: int) -> list[Path]:
+    def save_interrupted(self, checkpoints: Path, start: int, latest: int) -> list[Path]:
         """Save the model at the start of the current rollout as an interrupted checkpoint
-        (``checkpoints/ppo_interrupted_<n>_steps.zip``, its statistics beside it) if that
-        start is past the step ``after`` (the latest saved model); returns the files."""
-        if self.rollout_start is None or self.rollout_start[0] <= after:
+        (``checkpoints/ppo_interrupted_<n>_steps.zip``, its statistics beside it), unless
+        nothing was learned since the step ``start`` this run began at, or the latest
+        checkpoint (step ``latest``) is past it; returns the files. (A periodic checkpoint at
+        the rollout's start itself precedes the update that this one has.)"""
+        if self.rollout_start is None or not start < self.rollout_start[0] >= latest:
             return []
         step, stats = self.rollout_start
         self.model.num_timesteps = step
@@ -366,8 +368,8 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
                         tb_log_name=config.algo, reset_num_timesteps=ckpt is None)
         stopped = stopper.stop.signum is not None and model.num_timesteps < config.n_timesteps
         if stopped:
-            latest = resume_point(seed_dir)  # a periodic checkpoint may be past the rollout's start
-            saved = stopper.save_interrupted(seed_dir / "checkpoints",
+            latest = resume_point(seed_dir)  # a periodic one may be past the rollout's start
+            saved = stopper.save_interrupted(seed_dir / "checkpoints", start,
                                              latest[2] if latest else 0)
         else:
             _save(model, seed_dir / "model.zip",
