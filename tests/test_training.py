@@ -541,6 +541,30 @@ def test_interrupt_of_a_subprocess_run_with_worker_processes(tmp_path, signum):
     _check_one_history(run / "seed_0", reference / "seed_0", upto, 1024)
 
 
+@pytest.mark.parametrize("keep", [0.5, 0.99])
+def test_damaged_files_are_named_errors(tiny_run, tmp_path, capsys, keep):
+    """A model truncated to a fraction ``keep`` of its size (it may still open as a zip: the
+    policy's archive inside ends with a directory of its own; was an AssertionError "No data
+    found in the saved file"), and truncated VecNormalize statistics (was an UnpicklingError):
+    exit status 2 and one error line naming the file, for evaluate and for train --resume."""
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("report"))
+    seed = run / "seed_0"
+    resume = ["--config", str(run / "config.yaml"), "--out", str(run), "--resume",
+              "--timesteps", "320", "--no-progress-bar"]
+    for damaged in (seed / "model.zip", seed / "vecnormalize.pkl"):
+        intact = damaged.read_bytes()
+        damaged.write_bytes(intact[:int(keep * len(intact))])
+        for main, argv in ((evaluate_main, ["--model", str(seed / "model.zip"),
+                                            "--scenarios", "1"]), (train_main, resume)):
+            rc = main(argv)
+            err = capsys.readouterr().err
+            assert rc == 2 and err.startswith(f"error: {damaged} is damaged"), err
+            assert len(err.strip().splitlines()) == 1, err
+        damaged.write_bytes(intact)
+    assert not list(seed.glob("**/*.tmp*"))
+
+
 def test_incompatible_and_missing_models(tiny_run, tmp_path):
     config = parse_config(TINY)
     seed = tiny_run / "seed_0"

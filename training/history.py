@@ -19,6 +19,7 @@ steps of each of the ``n_envs`` environments the run is at step ``n_envs * s``.
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -73,6 +74,10 @@ def monitor_time_offset(path: Path) -> float:
     return float(df["t"].iloc[-1]) if len(df) else 0.0
 
 
+#: the names of :func:`best_history_paths`
+_HISTORY_FILE = re.compile(r"(?:best_model|vecnormalize)_(\d+)_steps\.(?:zip|pkl)")
+
+
 def best_history_paths(best_dir: Path, steps: int) -> tuple[Path, Path]:
     """(model, VecNormalize statistics) of the best model found at ``steps`` in the kept copies
     of ``best_dir/history``."""
@@ -108,7 +113,8 @@ def _cut_best(best_dir: Path, step: int, before: int | None, after: int | None) 
     history = best_dir / "history"
     if history.is_dir():
         for f in history.iterdir():
-            if int(f.stem.rsplit("_", 2)[-2]) > step:
+            m = _HISTORY_FILE.fullmatch(f.name)
+            if m and int(m.group(1)) > step:
                 f.unlink()
     if before is None or before <= step:
         return

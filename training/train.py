@@ -472,6 +472,9 @@ def main(argv: list[str] | None = None) -> int:
               f"resume from the latest checkpoint with: {_resume_command(a, run_dir)}",
               file=sys.stderr, flush=True)
         return 128 + e.signum
+    except KeyboardInterrupt:  # Ctrl-C before training began (the handlers not yet in place)
+        print("interrupted by SIGINT before training began: nothing saved", file=sys.stderr)
+        return 128 + signal.SIGINT
     print(f"training done in {time.perf_counter() - t0:.0f} s: {run_dir}")
     return 0
 
