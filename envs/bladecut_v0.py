@@ -103,7 +103,8 @@ from envs.tissue.config import TissueConfig
 from envs.tissue.presets import (CUTTING_BLADE, FIDELITIES, ROWS_MIN, cutting_config,
                                  preset_h_cut)
 
-__all__ = ["BladeCutEnv", "RANDOMIZED", "REWARD_TERMS", "END_FLAGS", "TERMINATE_ON"]
+__all__ = ["BladeCutEnv", "RANDOMIZED", "RANDOMIZATION_BOUNDS", "REWARD_TERMS", "END_FLAGS",
+           "TERMINATE_ON"]
 
 #: Parameters drawn at every reset (in this order), each from its ``<name>_range`` constructor
 #: argument; ``reset(options={name: value})`` fixes any of them. (A new parameter goes last:
@@ -127,11 +128,11 @@ TERMINATE_ON: tuple[str | None, ...] = ("chip", "touch", None)
 #: allowed). The upper bounds are physical limits, each a factor of several beyond the soft
 #: tissues it could stand for (docs/environment.md, "Domain randomization"): tissue 10 times
 #: stiffer than the preset (E(0) = 6.9 MPa, cartilage), relaxation 100 times slower (times of
-#: hours: elastic within an episode), a Tresca initiation stress of 10 MPa (tendon's
-#: tensile strength), a fracture energy of 10 kJ/m^2 (above the highest reported for muscle, 8),
-#: a friction coefficient of 2 (knife-food fits reach 1), a sensor noise of 1 N rms (as large as
-#: the cutting force) and a bone strength of 500 MPa (twice the strongest cortical bone's).
-_BOUNDS: dict[str, tuple[float, bool, float, bool]] = {
+#: hours: elastic within an episode), a Tresca initiation stress of 10 MPa (400 times the
+#: preset's), a fracture energy of 10 kJ/m^2 (above the highest reported for muscle, 8), a
+#: friction coefficient of 2 (knife-food fits reach 1), a sensor noise of 1 N rms (of the order
+#: of the cutting force) and a bone strength of 500 MPa (twice cortical bone's).
+RANDOMIZATION_BOUNDS: dict[str, tuple[float, bool, float, bool]] = {
     "modulus_scale": (0.0, False, 10.0, True),
     "relaxation_time_scale": (0.0, False, 100.0, True),
     "tau_c": (0.0, False, 10e6, True),
@@ -309,7 +310,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         h_min = MIN_THICKNESS
         th = _range("thickness_range", thickness_range, h_min, np.inf, True)
         self._ranges: dict[str, tuple[float, float]] = {"tissue_thickness": th}
-        for name, (low, low_closed, high, high_closed) in _BOUNDS.items():
+        for name, (low, low_closed, high, high_closed) in RANDOMIZATION_BOUNDS.items():
             self._ranges[name] = _range(f"{name}_range", args[f"{name}_range"], low, high,
                                         low_closed, high_closed)
         frame_skip = self._count("frame_skip", frame_skip, 1)
@@ -410,7 +411,7 @@ class BladeCutEnv(gym.Env, EzPickle):
                 lo, hi = MIN_THICKNESS, self._max_thickness
                 p[k] = _number(k, v, lo, hi, low_open=False, high_open=False)
             else:
-                low, low_closed, high, high_closed = _BOUNDS[k]
+                low, low_closed, high, high_closed = RANDOMIZATION_BOUNDS[k]
                 p[k] = _number(k, v, low, high, low_open=not low_closed,
                                high_open=not high_closed)
         self._params = {k: float(v) for k, v in p.items()}  # (floats: copied into info)
