@@ -147,6 +147,10 @@ class RunCheckpoints(CheckpointCallback):
         _continue_schedule(self)
 
 
+#: the signals that stop training with an interrupted checkpoint
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 class StopNow(KeyboardInterrupt):
     """A second SIGINT or SIGTERM (``signum``): stop at once, nothing more saved."""
 
@@ -183,8 +187,6 @@ class StopRequest:
                 signal.signal(s, handler)
 
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
 
 class StopOnRequest(BaseCallback):
     """Ends ``learn`` at the first step after a :class:`StopRequest`, and keeps the state at
@@ -211,9 +213,11 @@ class StopOnRequest(BaseCallback):
         nothing was learned since the step ``start`` this run began at, or the latest
         checkpoint (step ``latest``) is past it; returns the files. (A periodic checkpoint at
         the rollout's start itself precedes the update that this one has.)"""
-        if self.rollout_start is None or not start < self.rollout_start[0] >= latest:
+        if self.rollout_start is None:
             return []
         step, stats = self.rollout_start
+        if step <= start or step < latest:
+            return []
         self.model.num_timesteps = step
         checkpoints.mkdir(exist_ok=True)
         files = [checkpoints / f"ppo_interrupted_{step}_steps.zip"]
