@@ -175,11 +175,13 @@ class StopRequest:
     @contextmanager
     def installed(self) -> Iterator[StopRequest]:
         """Handle SIGINT and SIGTERM within the block (the previous handlers after it); only
-        the main thread can (elsewhere the block runs without)."""
+        the main thread can (elsewhere the block runs without). A signal the process was
+        started ignoring (``nohup``, a background job of a script: SIGINT) stays ignored."""
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
-        previous = {s: signal.signal(s, self) for s in _STOP_SIGNALS}
+        previous = {s: signal.signal(s, self) for s in _STOP_SIGNALS
+                    if signal.getsignal(s) is not signal.SIG_IGN}
         try:
             yield self
         finally:
