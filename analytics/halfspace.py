@@ -71,6 +71,17 @@ def _log_plus_rho(u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
     return np.where(u >= 0.0, l, np.log(c2) - l)
 
 
+def _atan_psi1_xx(X: NDArray, Y: NDArray, X2: NDArray, Y2: NDArray, z: NDArray, rho: NDArray) -> NDArray:
+    """Corner function atan(XY (rho - z) / (X^2 rho + z Y^2)) of psi1_xx, regular everywhere.
+
+    rho - z is written (X^2 + Y^2) / (rho + z), which keeps its digits when X, Y << z. The
+    denominator is >= 0 and vanishes only at X = Y = 0 (below a corner, or at z = 0 on an edge
+    line), where the numerator vanishes faster and the limit is 0: arctan2(0, 0) = 0 gives it
+    without the 0/0 of the plain quotient.
+    """
+    return np.arctan2(X * Y * (X2 + Y2) / (rho + z), X2 * rho + z * Y2)
+
+
 def _corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDArray]:
     """Signed four-corner sums of every corner function the stress components need.
 
@@ -95,7 +106,7 @@ def _corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDArray]:
         return g @ _SIGN
 
     psi_z = csum(-np.arctan(XY * inv_rho / z))
-    psi1_xx = csum(np.arctan(XY * (rho - z) / (X2 * rho + z * Y2)))
+    psi1_xx = csum(_atan_psi1_xx(X, Y, X2, Y2, z, rho))
     return {
         "psi_z": psi_z,
         "psi_zz": csum(XY * (rho * rho + z2) * inv_rho / (Xz2 * Yz2)),
@@ -313,10 +324,13 @@ def quadrature_stress_parts(
     out1 = np.empty((flat.shape[0], 6))
     out2 = np.empty((flat.shape[0], 6))
     for n, (x, y, z) in enumerate(flat):
-        xi, wxi = _graded_nodes(-a, a, x, z, gx, gw, panels)
-        eta, weta = _graded_nodes(-b, b, y, z, gx, gw, panels)
-        k1, k2 = point_force_kernels(x - xi[:, None], y - eta[None, :], z, load)
-        w = wxi[:, None, None] * weta[None, :, None]
+        # Integrate over X = x - xi, Y = y - eta directly: the nodes next to the kernel's peak
+        # then carry their small offsets exactly (nodes xi ~ a would round X to ~eps a, which
+        # at z = 1e-9 b is a 1e-7 error).
+        X, wx = _graded_nodes(x - a, x + a, z, gx, gw, panels)
+        Y, wy = _graded_nodes(y - b, y + b, z, gx, gw, panels)
+        k1, k2 = point_force_kernels(X[:, None], Y[None, :], z, load)
+        w = wx[:, None, None] * wy[None, :, None]
         out1[n] = np.sum(k1 * w, axis=(0, 1))
         out2[n] = np.sum(k2 * w, axis=(0, 1))
     shape = pts.shape[:-1] + (6,)
@@ -324,18 +338,18 @@ def quadrature_stress_parts(
 
 
 def _graded_nodes(
-    lo: float, hi: float, c: float, scale: float, gx: NDArray, gw: NDArray, panels: int
+    lo: float, hi: float, scale: float, gx: NDArray, gw: NDArray, panels: int
 ) -> tuple[NDArray, NDArray]:
-    """Gauss nodes and weights on [lo, hi], split at c when inside and graded toward c.
+    """Gauss nodes and weights on [lo, hi], split at 0 when inside and graded toward 0.
 
-    Panel edges sit at distances scale * 2^k (k = -4 ... panels) from the end nearest c, so
-    that every panel is about as long as its distance from the kernel's peak at c.
+    Panel edges sit at distances scale * 2^k (k = -4 ... panels) from the end nearest 0, so
+    that every panel is about as long as its distance from the kernel's peak at 0.
     """
-    pieces = [(lo, c), (c, hi)] if lo < c < hi else [(lo, hi)]
+    pieces = [(lo, 0.0), (0.0, hi)] if lo < 0.0 < hi else [(lo, hi)]
     edges = []
     for left, right in pieces:
         length = right - left
-        anchor, direction = (left, 1.0) if abs(c - left) <= abs(c - right) else (right, -1.0)
+        anchor, direction = (left, 1.0) if abs(left) <= abs(right) else (right, -1.0)
         offsets = scale * 2.0 ** np.arange(-4, panels)
         offsets = offsets[offsets < length]
         edges.append(anchor + direction * np.concatenate([[0.0], offsets, [length]]))

@@ -42,6 +42,41 @@ def test_closed_form_matches_quadrature(load):
     assert err.max() < 1e-10
 
 
+def _edge_points(a: float, b: float) -> np.ndarray:
+    """Points on the planes x = +-a and y = +-b, on their vertical lines of intersection (below
+    the four corners) and off the patch, each at depths from 1e-9 min(a, b) to 1e3 max(a, b)."""
+    lateral = [(sx * a, sy * b) for sx in (1, -1) for sy in (1, -1)]  # corner lines
+    lateral += [(sx * a, y) for sx in (1, -1) for y in (0.3 * b, -9 * b)]
+    lateral += [(x, sy * b) for sy in (1, -1) for x in (0.0, 7 * a)]
+    depths = np.concatenate([min(a, b) * 10.0 ** np.arange(-9.0, 0.0, 2.0),
+                             max(a, b) * 10.0 ** np.arange(0.0, 4.0)])
+    return np.array([(x, y, z) for x, y in lateral for z in depths])
+
+
+@pytest.mark.parametrize("load", LOADS)
+@pytest.mark.parametrize("a, b", [(A, B), (2 * B, B)])
+def test_finite_on_edge_planes_lines_and_corners(load, a, b):
+    # Issue 18: below a corner (|x| = a, |y| = b) psi1_xx's atan was 0/0 (NaN in S2).
+    pts = _edge_points(a, b)
+    c1, c2 = hs.stress_parts(pts, a, b, load)
+    closed = np.concatenate([c1, c2], axis=-1)
+    assert np.all(np.isfinite(closed))
+    # Order 16 is accurate to ~1e-14 near the patch (docs/stage1.md) at half the cost of 24.
+    ref = np.concatenate(hs.quadrature_stress_parts(pts, a, b, load, order=16), axis=-1)
+    # Error relative to the natural size of the field at distance r from the centre: the
+    # point-force stress F / (2 pi r^2) (F = 4ab), capped at the traction, or the tensor itself
+    # where larger (the log-singular edge stresses). Relative to the tensor alone is 0/0-prone:
+    # the tangential field vanishes on x = 0.
+    r2 = np.sum(pts**2, axis=-1)
+    scale = np.maximum(np.minimum(1.0, 4 * a * b / (2 * np.pi * r2)), np.max(np.abs(ref), axis=-1))
+    err = np.max(np.abs(closed - ref), axis=-1) / scale
+    # The corner sums add O(1) terms (atan, ln) whose sum is ~ scale: round-off ~ eps r^2 / (ab)
+    # far away (measured 0.9 eps r^2/(ab) at r = 1e3 a for the source's a = 100 b). Near the
+    # patch both paths agree to ~1e-12 (graded quadrature; 1e-13 for random points).
+    tol = 1e-9 + 10 * np.finfo(float).eps * r2 / (a * b)
+    assert np.all(err < tol), (pts[np.argmax(err / tol)], err.max())
+
+
 @pytest.mark.parametrize("load", LOADS)
 @pytest.mark.parametrize("part", (0, 1))
 def test_equilibrium_each_part(load, part):
