@@ -66,6 +66,36 @@ def _prony(t: NDArray[np.float64], e_inf: float, moduli: NDArray[np.float64],
     return e_inf + decay @ moduli
 
 
+def _secular_roots(
+    head: float, weights: NDArray[np.float64], times: NDArray[np.float64],
+    lows: NDArray[np.float64], highs: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Roots of f(x) = head + sum_i weights_i / (x - times_i), one in each (lows_j, highs_j).
+
+    Every bracket must be a gap between consecutive poles (or a pole and a finite bound) in
+    which f decreases from + to - (weights > 0). Returns the roots (M,) and
+    sum_i weights_i / (root - times_i)^2 at each, -f' there, which sets the residues of the
+    interconverted series. Brent's method on the bracket rather than polynomial roots: the
+    coefficients are ill-conditioned when times cluster (the N=3 preset has two times 0.017%
+    apart).
+    """
+
+    def secular(x: float) -> float:
+        return head + float(np.sum(weights / (x - times)))
+
+    roots = np.empty(lows.size)
+    for j, (low, high) in enumerate(zip(np.nextafter(lows, np.inf), np.nextafter(highs, 0.0))):
+        if not (secular(low) > 0.0 > secular(high)):
+            raise ValueError(
+                f"tau_i {times.tolist()!r}: cannot bracket the interconverted time between "
+                f"{low!r} and {high!r} s (relaxation times too close to resolve)"
+            )
+        roots[j] = brentq(secular, low, high, xtol=np.finfo(float).tiny,
+                          rtol=4.0 * np.finfo(float).eps)
+    slope = np.sum(weights / (roots[:, np.newaxis] - times) ** 2, axis=1)
+    return roots, slope
+
+
 @dataclass(frozen=True)
 class PronyMaterial:
     """Tensile Prony series E(t) (Pa) with a constant bulk modulus K (Pa).
@@ -184,41 +214,84 @@ class PronyMaterial:
         return (3.0 * k - self.relaxation_modulus(t)) / (6.0 * k)
 
     # ----------------------------------------------------------------- shear functions
+    def _distinct_terms(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(E_j, tau_j) with zero moduli dropped and equal times merged, ascending in tau.
+
+        Equal times are one exponential: merging them makes every pole of E~ simple.
+        """
+        keep = np.asarray(self.E_i) > 0.0
+        times, inverse = np.unique(np.asarray(self.tau_i)[keep], return_inverse=True)
+        moduli = np.bincount(inverse, weights=np.asarray(self.E_i)[keep], minlength=times.size)
+        return moduli, times
+
     @cached_property
     def _shear_series(self) -> ShearSeries:
         """(G_inf, G_j, tauG_j) of the exact shear series; arrays read-only, sorted by time."""
         k = self.bulk_modulus
-        keep = np.asarray(self.E_i) > 0.0
-        # Equal times are one exponential: merge them so every pole of E~ is simple.
-        times, inverse = np.unique(np.asarray(self.tau_i)[keep], return_inverse=True)
-        moduli = np.bincount(inverse, weights=np.asarray(self.E_i)[keep], minlength=times.size)
-        head = 9.0 * k - self.E_inf
-        weights = moduli * times
-
-        def secular(tau: float) -> float:
-            # 9K - E~(s) at s = -1/tau; strictly decreasing in tau between consecutive poles.
-            return head + float(np.sum(weights / (tau - times)))
-
-        # Interlacing: 9K - E~ runs from +inf (or 9K - E0 > 0 at tau = 0) to -inf across each
-        # gap (tau_{j-1}, tau_j), so exactly one shear time lies in each gap and none above tau_n.
-        lows = np.concatenate(([0.0], np.nextafter(times[:-1], np.inf)))
-        highs = np.nextafter(times, 0.0)
-        shear_times = np.empty(times.size)
-        for j, (low, high) in enumerate(zip(lows, highs)):
-            if not (secular(low) > 0.0 > secular(high)):
-                raise ValueError(
-                    f"tau_i {times.tolist()!r}: cannot bracket the shear time between "
-                    f"{low!r} and {high!r} s (relaxation times too close to resolve)"
-                )
-            shear_times[j] = brentq(secular, low, high, xtol=np.finfo(float).tiny,
-                                    rtol=4.0 * np.finfo(float).eps)
+        moduli, times = self._distinct_terms()
+        # 9K - E~(-1/tau) = (9K - E_inf) + sum_i E_i tau_i / (tau - tau_i) runs from +inf (or
+        # 9K - E0 > 0 at tau = 0) to -inf across each gap (tau_{j-1}, tau_j): exactly one shear
+        # time lies in each gap and none above tau_n.
+        lows = np.concatenate(([0.0], times))[:-1]
+        shear_times, slope = _secular_roots(9.0 * k - self.E_inf, moduli * times, times, lows, times)
         # Residue of G~ at s_j = -1/tauG_j is G_j s_j; with dE~/ds = tau^2 sum E_i tau_i /
         # (tau - tau_i)^2 there, G_j = 27 K^2 / (tauG_j sum_i E_i tau_i / (tauG_j - tau_i)^2).
-        slope = np.sum(weights / (shear_times[:, np.newaxis] - times) ** 2, axis=1)
         shear_moduli = 27.0 * k * k / (shear_times * slope)
         shear_moduli.setflags(write=False)
         shear_times.setflags(write=False)
         return self.G_inf, shear_moduli, shear_times
+
+    @cached_property
+    def _creep_series(self) -> ShearSeries:
+        """(D_inf, D_j, lambda_j) of the tensile creep compliance; arrays read-only, ascending."""
+        moduli, times = self._distinct_terms()
+        weights = moduli * times
+        # 1/E~ has its poles at the zeros of E~(-1/lam) = E_inf - sum_i E_i tau_i / (lam - tau_i):
+        # one in each gap (tau_j, tau_{j+1}) and one above tau_n, below tau_n + 2 sum(w) / E_inf
+        # where the sum is under E_inf / 2 (each term w_i / (lam - tau_i) <= w_i / (lam - tau_n)).
+        highs = np.concatenate((times[1:], times[-1:] + 2.0 * weights.sum() / self.E_inf))
+        lam, slope = _secular_roots(-self.E_inf, weights, times, times, highs)
+        # Residue of 1/E~ at s_j = -1/lam_j is 1 / E~'(s_j) = 1 / (lam_j^2 slope_j), and that of
+        # -D_j s lam_j / (1 + s lam_j) is D_j / lam_j: D_j = 1 / (lam_j slope_j).
+        creep_moduli = 1.0 / (lam * slope)
+        creep_moduli.setflags(write=False)
+        lam.setflags(write=False)
+        return 1.0 / self.E_inf, creep_moduli, lam
+
+    def creep_prony(self) -> ShearSeries:
+        """Exact tensile creep compliance D(t) = D_inf - sum_j D_j exp(-t / lambda_j) of E(t).
+
+        D is the compliance of a uniaxial stress test, int_0^t E(t - s) dD(s) = 1, i.e. the
+        inverse of E~ in the Laplace-Carson domain (Tschoegl 1989, ch. 4). Returns
+        ``(D_inf, D_j, lambda_j)``: D_inf = 1 / E_inf in 1/Pa, and read-only arrays of shape (M,)
+        with D_j (1/Pa, > 0) and the retardation times lambda_j (s), ascending, M as in
+        :meth:`shear_prony`. The retardation times interlace above the relaxation times,
+        tau_1 < lambda_1 < tau_2 < ... < tau_M < lambda_M, and D_inf - sum D_j = 1 / E0. They
+        are found like the shear times (bracketed roots of the secular equation E~(-1/lambda)
+        = 0). Computed once per instance.
+        """
+        return self._creep_series
+
+    def creep_compliance(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Tensile creep compliance D(t), 1/Pa, same shape as ``t`` (s, every entry >= 0)."""
+        d_inf, d_j, lam = self._creep_series
+        return _prony(_times(t), d_inf, -d_j, lam)
+
+    def shear_creep_prony(self) -> ShearSeries:
+        """Exact shear creep compliance J(t) = J_inf - sum_j J_j exp(-t / lambda_j) under constant K.
+
+        From 1/G~ = (9K - E~) / (3K E~) = 3 / E~ - 1 / (3K): J(t) = 3 D(t) - 1 / (3K), with the
+        retardation times of :meth:`creep_prony` (the zeros of G~ are those of E~). Returns
+        ``(J_inf, J_j, lambda_j)`` in 1/Pa, 1/Pa and s; J_inf - sum J_j = 1 / G0 and
+        J_inf = 1 / G_inf.
+        """
+        d_inf, d_j, lam = self._creep_series
+        return 3.0 * d_inf - 1.0 / (3.0 * self.bulk_modulus), 3.0 * d_j, lam
+
+    def shear_creep_compliance(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Shear creep compliance J(t), 1/Pa, same shape as ``t`` (s, every entry >= 0)."""
+        j_inf, j_j, lam = self.shear_creep_prony()
+        return _prony(_times(t), j_inf, -j_j, lam)
 
     def shear_prony(self) -> ShearSeries:
         """Exact shear Prony series of E(t) under constant K.

@@ -250,3 +250,29 @@ def test_negative_or_nan_time_raises(method: str) -> None:
         getattr(N2, method)([0.0, -1.0])
     with pytest.raises(ValueError, match="t must be finite"):
         getattr(N2, method)(np.nan)
+
+
+@pytest.mark.parametrize("material", list(PRESETS.values()), ids=list(PRESETS))
+def test_creep_compliances_invert_the_moduli(material: PronyMaterial) -> None:
+    # Creep compliance and relaxation modulus are inverse in the Laplace-Carson domain:
+    # D~ E~ = 1 and J~ G~ = 1 at every s. G~ comes from the shear series (its own root finding),
+    # so the second product also checks J = 3D - 1/(3K). Rounding level, as above.
+    s = np.geomspace(1e-6, 1e2, 41)
+    e_t = carson(material.E_inf, material.E_i, material.tau_i, s)
+    d_inf, d_j, lam = material.creep_prony()
+    np.testing.assert_allclose(carson(d_inf, -d_j, lam, s) * e_t, 1.0, rtol=1e-12)
+    g_t = carson(*material.shear_prony(), s)
+    j_inf, j_j, lam_j = material.shear_creep_prony()
+    np.testing.assert_allclose(carson(j_inf, -j_j, lam_j, s) * g_t, 1.0, rtol=1e-12)
+    # Retardation times interlace above the relaxation times; D and J start at 1/E0, 1/G0.
+    tau = np.unique(material.tau_i)
+    assert np.all(d_j > 0.0) and np.all(lam > tau) and np.all(lam[:-1] < tau[1:])
+    assert material.creep_compliance(0.0) == pytest.approx(1.0 / material.E0, rel=1e-13)
+    assert material.shear_creep_compliance(0.0) == pytest.approx(1.0 / material.G0, rel=1e-13)
+    assert j_inf == pytest.approx(1.0 / material.G_inf, rel=1e-13)
+
+
+def test_creep_compliance_of_an_elastic_material() -> None:
+    mat = PronyMaterial(E_inf=600e3, nu0=0.4)
+    np.testing.assert_allclose(mat.creep_compliance([0.0, 5.0]), 1.0 / 600e3, rtol=1e-15)
+    np.testing.assert_allclose(mat.shear_creep_compliance([0.0, 5.0]), 1.0 / mat.G0, rtol=1e-14)
