@@ -34,6 +34,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.special import xlogy
 
 from analytics.hereditary import prony_hereditary_integral
 from analytics.materials import PronyMaterial
@@ -43,17 +44,22 @@ LoadType = Literal["normal", "tangential"]
 LOAD_TYPES: tuple[str, ...] = ("normal", "tangential")
 
 _INV_2PI = 1.0 / (2.0 * np.pi)
+_INV_4PI = 1.0 / (4.0 * np.pi)
+_TINY = np.finfo(float).tiny
 # Corner signs of int_{x-a}^{x+a} int_{y-b}^{y+b} k dY dX = sum_c s_c G(X_c, Y_c).
 _SX = np.array([1.0, 1.0, -1.0, -1.0])
 _SY = np.array([1.0, -1.0, 1.0, -1.0])
 _SIGN = _SX * _SY
 
 
-def _check_points(points: ArrayLike) -> NDArray[np.float64]:
+def _check_points(points: ArrayLike, *, surface: bool = False) -> NDArray[np.float64]:
+    """(..., 3) finite points with z > 0, or z >= 0 when ``surface`` (the displacements)."""
     pts = finite_array("points", points)
     if pts.ndim < 1 or pts.shape[-1] != 3:
         raise ValueError(f"points must have shape (..., 3) with (x, y, z) in m, got {pts.shape}")
-    if np.any(pts[..., 2] <= 0.0):
+    if surface and np.any(pts[..., 2] < 0.0):
+        raise ValueError("points: z must be >= 0 (in the half-space or on its surface)")
+    if not surface and np.any(pts[..., 2] <= 0.0):
         raise ValueError("points: z must be > 0 (inside the half-space); z -> 0 on a patch edge is singular")
     return pts
 
@@ -71,6 +77,17 @@ def _log_plus_rho(u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
     return np.where(u >= 0.0, l, np.log(c2) - l)
 
 
+def _xlog_plus_rho(w: NDArray, u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
+    """w ln(u + rho) as :func:`_log_plus_rho`, and 0 where w = 0.
+
+    On the surface z = 0 the logarithm diverges where u + rho = 0 (c2 = 0, u <= 0), and there
+    the weight w (X, Y or z, a factor of c2) vanishes too: the product's limit w ln|w| -> 0 is
+    what ``xlogy`` returns.
+    """
+    l = xlogy(w, rho + np.abs(u))
+    return np.where(u >= 0.0, l, xlogy(w, c2) - l)
+
+
 def _atan_psi1_xx(X: NDArray, Y: NDArray, X2: NDArray, Y2: NDArray, z: NDArray, rho: NDArray) -> NDArray:
     """Corner function atan(XY (rho - z) / (X^2 rho + z Y^2)) of psi1_xx, regular everywhere.
 
@@ -79,7 +96,9 @@ def _atan_psi1_xx(X: NDArray, Y: NDArray, X2: NDArray, Y2: NDArray, z: NDArray, 
     line), where the numerator vanishes faster and the limit is 0: arctan2(0, 0) = 0 gives it
     without the 0/0 of the plain quotient.
     """
-    return np.arctan2(X * Y * (X2 + Y2) / (rho + z), X2 * rho + z * Y2)
+    # rho + z = 0 only at X = Y = z = 0 (a corner on the surface, displacements only), where
+    # the numerator X^2 + Y^2 is 0 too: the floor keeps that point 0 rather than 0/0.
+    return np.arctan2(X * Y * (X2 + Y2) / np.maximum(rho + z, _TINY), X2 * rho + z * Y2)
 
 
 def _corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDArray]:
@@ -128,6 +147,63 @@ def _corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDArray]:
     }
 
 
+def _displacement_corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDArray]:
+    """Signed four-corner sums of the displacement corner functions, shape ``pts.shape[:-1]``.
+
+    Each name is the corner function (docs/stage1.md): ``X_lnY`` X ln(Y + rho), ``z_lnY``
+    z ln(Y + rho), ``L_Y`` = int ln(rho + z) dY = Y ln(rho + z) + z ln(Y + rho) + X A(X, Y),
+    ``z_T`` z atan(XY / (z rho)), ``z_A`` z A(X, Y), with A the psi1_xx corner function; every
+    product of a vanishing factor and a diverging logarithm is taken as its limit 0, so the
+    sums are finite for z >= 0.
+    """
+    x, y, z = pts[..., 0, None], pts[..., 1, None], pts[..., 2, None]
+    X = x + _SX * a
+    Y = y + _SY * b
+    X2, Y2, z2 = X * X, Y * Y, z * z
+    Xz2 = X2 + z2
+    Yz2 = Y2 + z2
+    rho = np.sqrt(X2 + Y2 + z2)
+    rho_z = rho + z
+    z_lnY = _xlog_plus_rho(z, Y, rho, Xz2)
+    z_lnX = _xlog_plus_rho(z, X, rho, Yz2)
+    A_xy = _atan_psi1_xx(X, Y, X2, Y2, z, rho)
+    A_yx = _atan_psi1_xx(Y, X, Y2, X2, z, rho)
+
+    def csum(g: NDArray) -> NDArray:
+        return g @ _SIGN
+
+    return {
+        "X_lnY": csum(_xlog_plus_rho(X, Y, rho, Xz2)),
+        "Y_lnX": csum(_xlog_plus_rho(Y, X, rho, Yz2)),
+        "z_lnY": csum(z_lnY),
+        "z_lnX": csum(z_lnX),
+        "L_Y": csum(xlogy(Y, rho_z) + z_lnY + X * A_xy),
+        "L_X": csum(xlogy(X, rho_z) + z_lnX + Y * A_yx),
+        # arctan2(XY, z rho) = atan(XY / (z rho)) for z > 0, and the factor z makes it 0 at z = 0.
+        "z_T": csum(z * np.arctan2(X * Y, z * rho)),
+        "z_A": csum(z * A_xy),
+        "rho": csum(rho),
+        "z_lnRz": csum(xlogy(z, rho_z)),
+    }
+
+
+def _assemble_displacement(c: dict[str, NDArray], load: str) -> tuple[NDArray, NDArray]:
+    """(U1, U2) (..., 3) per unit traction, u = (traction / G) (U1 + (1 - 2 nu) U2).
+
+    Normal load (Love 1929; Johnson 1985, eq 3.10): 4 pi G u_x = -z psi_x - (1 - 2 nu) psi1_x,
+    likewise u_y, and 4 pi G u_z = 2 (1 - nu) psi - z psi_z with 2 (1 - nu) = 1 + (1 - 2 nu).
+    Tangential load: Cerruti's point-force displacements (Johnson 1985, eq 3.22) integrated.
+    """
+    log_sum = c["X_lnY"] + c["Y_lnX"]
+    if load == "normal":
+        u1 = [-c["z_lnY"], -c["z_lnX"], log_sum]
+        u2 = [-c["L_Y"], -c["L_X"], log_sum - c["z_T"]]
+    else:
+        u1 = [log_sum + c["Y_lnX"] - 2.0 * c["z_T"], -c["rho"], -c["z_lnY"]]
+        u2 = [c["X_lnY"] - c["z_A"], c["rho"] - c["z_lnRz"], c["L_Y"]]
+    return _INV_4PI * np.stack(u1, axis=-1), _INV_4PI * np.stack(u2, axis=-1)
+
+
 def _assemble(c: dict[str, NDArray], z: NDArray, load: str) -> tuple[NDArray, NDArray]:
     """Voigt S1, S2 per unit traction from the corner sums (Johnson 1985, eqs 3.12, 3.23)."""
     zero = np.zeros_like(z)
@@ -162,7 +238,7 @@ def stress_parts(points: ArrayLike, a: float, b: float, load: LoadType) -> tuple
     S1, S2 : arrays of shape ``points.shape[:-1] + (6,)`` (Voigt, Pa per Pa of traction) with
     ``sigma = S1 + (1 - 2 nu) S2``.
     """
-    return _parts(points, a, b, (_check_load(load),))[load]
+    return _parts(points, a, b, (_check_load(load),), "stress")[load]
 
 
 def all_stress_parts(points: ArrayLike, a: float, b: float) -> dict[str, tuple[NDArray, NDArray]]:
@@ -170,7 +246,34 @@ def all_stress_parts(points: ArrayLike, a: float, b: float) -> dict[str, tuple[N
 
     Returns ``{"normal": (S1, S2), "tangential": (S1, S2)}``, shapes as in :func:`stress_parts`.
     """
-    return _parts(points, a, b, LOAD_TYPES)
+    return _parts(points, a, b, LOAD_TYPES, "stress")
+
+
+def displacement_parts(points: ArrayLike, a: float, b: float, load: LoadType) -> tuple[NDArray, NDArray]:
+    """Closed-form spatial parts (U1, U2) of the displacement per unit uniform traction.
+
+    Parameters
+    ----------
+    points : (..., 3) array of (x, y, z) in m, z >= 0 (the surface included: the displacement
+        of a distributed load is finite everywhere, edges and corners too).
+    a, b : half-sizes of the loaded rectangle along x and y, m (> 0).
+    load : "normal" (unit pressure into the material) or "tangential" (unit shear along +x).
+
+    Returns
+    -------
+    U1, U2 : arrays of shape ``points.shape[:-1] + (3,)`` (components x, y, z; m) with
+    ``u = (traction / G) (U1 + (1 - 2 nu) U2)``; u_z > 0 points into the material.
+    """
+    return _parts(points, a, b, (_check_load(load),), "displacement")[load]
+
+
+def all_displacement_parts(points: ArrayLike, a: float, b: float) -> dict[str, tuple[NDArray, NDArray]]:
+    """(U1, U2) for both load types from one pass over the corner functions.
+
+    Returns ``{"normal": (U1, U2), "tangential": (U1, U2)}``, shapes as in
+    :func:`displacement_parts`.
+    """
+    return _parts(points, a, b, LOAD_TYPES, "displacement")
 
 
 # Points per block: keeps the (block, 4) corner temporaries in cache (1.6x faster than one
@@ -178,20 +281,28 @@ def all_stress_parts(points: ArrayLike, a: float, b: float) -> dict[str, tuple[N
 _BLOCK = 8192
 
 
-def _parts(points: ArrayLike, a: float, b: float, loads: tuple[str, ...]) -> dict[str, tuple[NDArray, NDArray]]:
-    pts = _check_points(points)
+def _parts(
+    points: ArrayLike, a: float, b: float, loads: tuple[str, ...], field: Literal["stress", "displacement"]
+) -> dict[str, tuple[NDArray, NDArray]]:
+    """Both parts of ``field`` for each of ``loads``, point blocks of _BLOCK at a time."""
+    stress = field == "stress"
+    pts = _check_points(points, surface=not stress)
     a, b = _check_patch(a, b)
     flat = pts.reshape(-1, 3)
-    out = {load: (np.empty((len(flat), 6)), np.empty((len(flat), 6))) for load in loads}
+    n_comp = 6 if stress else 3
+    out = {load: (np.empty((len(flat), n_comp)), np.empty((len(flat), n_comp))) for load in loads}
     for start in range(0, len(flat), _BLOCK):
         block = flat[start : start + _BLOCK]
-        sums = _corner_sums(block, a, b)
+        if stress:
+            sums = _corner_sums(block, a, b)
+        else:
+            sums = _displacement_corner_sums(block, a, b)
         for load in loads:
-            s1, s2 = _assemble(sums, block[:, 2], load)
-            out[load][0][start : start + _BLOCK] = s1
-            out[load][1][start : start + _BLOCK] = s2
-    shape = pts.shape[:-1] + (6,)
-    return {load: (s1.reshape(shape), s2.reshape(shape)) for load, (s1, s2) in out.items()}
+            p1, p2 = _assemble(sums, block[:, 2], load) if stress else _assemble_displacement(sums, load)
+            out[load][0][start : start + _BLOCK] = p1
+            out[load][1][start : start + _BLOCK] = p2
+    shape = pts.shape[:-1] + (n_comp,)
+    return {load: (p1.reshape(shape), p2.reshape(shape)) for load, (p1, p2) in out.items()}
 
 
 def elastic_stress(
@@ -208,6 +319,43 @@ def elastic_stress(
     k = 1.0 - 2.0 * nu
     (n1, n2), (t1, t2) = parts["normal"], parts["tangential"]
     return p * (n1 + k * n2) + q * (t1 + k * t2)
+
+
+def elastic_displacement(
+    points: ArrayLike, a: float, b: float, G: float, nu: float, p: float = 1.0, q: float = 0.0
+) -> NDArray:
+    """Elastic displacement (..., 3) in m under uniform pressure p (into the material) and shear q (+x).
+
+    ``G`` is the shear modulus in Pa (> 0), ``nu`` Poisson's ratio in (-1, 0.5); p and q in Pa;
+    points with z >= 0. Components (u_x, u_y, u_z), u_z > 0 into the material (the dent).
+    """
+    G = positive("G", G)
+    nu = in_range("nu", nu, -1.0, 0.5)
+    p = finite_scalar("p", p)
+    q = finite_scalar("q", q)
+    parts = all_displacement_parts(points, a, b)
+    k = 1.0 - 2.0 * nu
+    (n1, n2), (t1, t2) = parts["normal"], parts["tangential"]
+    return (p * (n1 + k * n2) + q * (t1 + k * t2)) / G
+
+
+def _check_history(t: ArrayLike, P: ArrayLike, alpha: float) -> tuple[NDArray, NDArray, float]:
+    """Times (n_t,) s from t[0] >= 0, strictly increasing; loads P (n_t,) Pa; alpha in [-pi/2, pi/2]."""
+    t_arr = strictly_increasing("t", t)
+    if t_arr.size and t_arr[0] < 0.0:
+        raise ValueError(f"t must start at t >= 0, got t[0] = {t_arr[0]!r}")
+    P_arr = finite_array("P", P)
+    if P_arr.shape != t_arr.shape:
+        raise ValueError(f"P must have the shape of t {t_arr.shape}, got {P_arr.shape}")
+    alpha = in_range("alpha", alpha, -np.pi / 2, np.pi / 2, low_open=False, high_open=False)
+    return t_arr, P_arr, alpha
+
+
+def _at_angle(parts: dict[str, tuple[NDArray, NDArray]], alpha: float) -> tuple[NDArray, NDArray]:
+    """The two parts under the load P (cos(alpha) normal, sin(alpha) tangential) per unit P."""
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return (ca * parts["normal"][0] + sa * parts["tangential"][0],
+            ca * parts["normal"][1] + sa * parts["tangential"][1])
 
 
 def viscoelastic_stress(
@@ -240,17 +388,8 @@ def viscoelastic_stress(
     -------
     (n_t,) + points.shape[:-1] + (6,) stress in Pa.
     """
-    t_arr = strictly_increasing("t", t)
-    if t_arr.size and t_arr[0] < 0.0:
-        raise ValueError(f"t must start at t >= 0, got t[0] = {t_arr[0]!r}")
-    P_arr = finite_array("P", P)
-    if P_arr.shape != t_arr.shape:
-        raise ValueError(f"P must have the shape of t {t_arr.shape}, got {P_arr.shape}")
-    alpha = in_range("alpha", alpha, -np.pi / 2, np.pi / 2, low_open=False, high_open=False)
-    parts = all_stress_parts(points, a, b)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    s1 = ca * parts["normal"][0] + sa * parts["tangential"][0]
-    s2 = ca * parts["normal"][1] + sa * parts["tangential"][1]
+    t_arr, P_arr, alpha = _check_history(t, P, alpha)
+    s1, s2 = _at_angle(all_stress_parts(points, a, b), alpha)
     hereditary = hereditary_V(material, t_arr, P_arr)
     shape = (-1,) + (1,) * s1.ndim
     return P_arr.reshape(shape) * s1 + hereditary.reshape(shape) * s2
@@ -262,6 +401,64 @@ def hereditary_V(material: PronyMaterial, t: NDArray, P: NDArray) -> NDArray:
     return prony_hereditary_integral(
         t, P, material.E_inf / three_k, np.asarray(material.E_i) / three_k, np.asarray(material.tau_i)
     )
+
+
+def viscoelastic_displacement(
+    points: ArrayLike,
+    a: float,
+    b: float,
+    material: PronyMaterial,
+    t: ArrayLike,
+    P: ArrayLike,
+    alpha: float,
+) -> NDArray:
+    """Viscoelastic displacement history by the correspondence principle with constant bulk modulus.
+
+    The elastic ``u = P (U1 / G + U2 (1 - 2 nu) / G)`` carries two compliances, whose
+    time-domain counterparts are creep functions: 1/G -> J(t), the shear creep compliance, and
+    (1 - 2 nu)/G = 3 / (3K + G) -> C(t) = 1/K - E(t) / (9K^2) (its Carson transform
+    (9K - E~) / (9K^2) is linear in E~). So
+
+    ``u(t) = U1_a int_0^t J(t - s) dP(s) + U2_a int_0^t C(t - s) dP(s)``,
+    ``U_a = U_n cos(alpha) + U_t sin(alpha)``, P(0-) = 0 and P piecewise linear between samples
+    (exact recursion, as :func:`viscoelastic_stress`). A step load gives the creep of the dent,
+    from the elastic field with (G0, nu0) at t = 0+ to that with the relaxed (G_inf, nu_inf).
+
+    Parameters
+    ----------
+    points : (..., 3) in m, z >= 0.
+    a, b : patch half-sizes, m.
+    material : the Prony material (supplies J(t) and E(t), K).
+    t : (n_t,) strictly increasing times, s, t[0] >= 0.
+    P : (n_t,) load magnitude (pressure on the patch), Pa.
+    alpha : slicing angle, rad, in [-pi/2, pi/2]: P_n = P cos(alpha), P_t = P sin(alpha).
+
+    Returns
+    -------
+    (n_t,) + points.shape[:-1] + (3,) displacement in m.
+    """
+    t_arr, P_arr, alpha = _check_history(t, P, alpha)
+    u1, u2 = _at_angle(all_displacement_parts(points, a, b), alpha)
+    shear, combined = hereditary_compliances(material, t_arr, P_arr)
+    shape = (-1,) + (1,) * u1.ndim
+    return shear.reshape(shape) * u1 + combined.reshape(shape) * u2
+
+
+def hereditary_compliances(material: PronyMaterial, t: NDArray, P: NDArray) -> tuple[NDArray, NDArray]:
+    """(int_0^t J(t - s) dP(s), int_0^t C(t - s) dP(s)), each (n_t,), dimensionless (1/Pa x Pa).
+
+    J(t) is the shear creep compliance, C(t) = 1/K - E(t) / (9K^2) the creep function of
+    (1 - 2 nu)/G, both in 1/Pa; u = U1 int J dP + U2 int C dP with U in m.
+    """
+    j_inf, j_j, lam = material.shear_creep_prony()
+    k = material.bulk_modulus
+    nine_k2 = 9.0 * k * k
+    shear = prony_hereditary_integral(t, P, j_inf, -j_j, lam)
+    combined = prony_hereditary_integral(
+        t, P, 1.0 / k - material.E_inf / nine_k2, -np.asarray(material.E_i) / nine_k2,
+        np.asarray(material.tau_i),
+    )
+    return shear, combined
 
 
 # --- Independent cross-check: numerical integration of the point-force solutions ------------

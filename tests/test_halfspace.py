@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from analytics import halfspace as hs
+from analytics import hereditary as hered
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 
 A, B = 0.1, 0.001  # the source's blade: 20 cm long, 2 mm edge width (m)
@@ -255,3 +256,164 @@ def test_elastic_stress_bad_nu(nu, match):
 def test_viscoelastic_bad_input(t, P, alpha, match):
     with pytest.raises(ValueError, match=match):
         hs.viscoelastic_stress([[0.0, 0.0, 1e-3]], A, B, DEFAULT_TISSUE, t, P, alpha)
+
+
+# --- Displacements ------------------------------------------------------------------------
+
+# Sixth-order central difference: truncation ~ (h/z)^6 = 1e-12 at h = 1e-2 z, round-off
+# ~ eps |corner terms| / h ~ 1e-13 relative.
+_FD6 = {-3: -1 / 60, -2: 3 / 20, -1: -3 / 4, 1: 3 / 4, 2: -3 / 20, 3: 1 / 60}
+_VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+
+
+def _gradient(field, pts: np.ndarray) -> np.ndarray:
+    """d field_i / d x_j (..., n_i, 3) by _FD6 with h = 1e-2 z; ``field(points)`` -> (..., n_i)."""
+    h = 1e-2 * pts[..., 2:3]
+    cols = []
+    for j in range(3):
+        step = np.zeros_like(pts)
+        step[..., j] = h[..., 0]
+        cols.append(sum(c * field(pts + k * step) for k, c in _FD6.items()) / h)
+    return np.stack(cols, axis=-1)
+
+
+def _voigt(tensor: np.ndarray) -> np.ndarray:
+    return np.stack([tensor[..., i, j] for i, j in _VOIGT], axis=-1)
+
+
+@pytest.mark.parametrize("load", LOADS)
+def test_displacement_gradient_gives_the_stress_parts(load):
+    # u = (U1 + k U2) / G with k = 1 - 2 nu, and Hooke's law with lambda / G = (1 - k) / k gives
+    # sigma = 2 eps(U1) + (1 - k) div U2 I + 2 k eps(U2) + (1 - k) / k div U1 I: affine in k only
+    # if div U1 = 0, and then S1 = 2 eps(U1) + div U2 I, S2 = 2 eps(U2) - div U2 I.
+    pts = _random_points(12, seed=8)
+    grads = [_gradient(lambda p, m=m: hs.displacement_parts(p, A, B, load)[m], pts) for m in (0, 1)]
+    eps1, eps2 = (0.5 * (g + np.swapaxes(g, -1, -2)) for g in grads)
+    div1, div2 = np.trace(eps1, axis1=-2, axis2=-1), np.trace(eps2, axis1=-2, axis2=-1)
+    eye = np.eye(3)
+    s1 = _voigt(2 * eps1 + div2[:, None, None] * eye)
+    s2 = _voigt(2 * eps2 - div2[:, None, None] * eye)
+    ref = np.concatenate(hs.stress_parts(pts, A, B, load), axis=-1)
+    scale = np.max(np.abs(ref), axis=-1)
+    # Measured 3e-10 (FD error above); the issue's requirement is 1e-8.
+    assert np.max(np.abs(div1) / scale) < 1e-8
+    assert np.max(_rel_err(np.concatenate([s1, s2], axis=-1), ref)) < 1e-8
+
+
+@pytest.mark.parametrize("a, b", [(A, B), (B, B), (3 * B, B)])
+def test_surface_dent_matches_love(a, b):
+    # Love (1929); Timoshenko & Goodier, Theory of Elasticity, section 138: the surface
+    # deflection under a uniform pressure p on the rectangle 2a x 2b, at the centre
+    # w = (4 (1 - nu^2) p / (pi E)) [a ln((b + d) / a) + b ln((a + d) / b)], d = sqrt(a^2 + b^2),
+    # and at a corner half of it (the corner of 2a x 2b is a quarter of the centre of 4a x 4b).
+    E, nu, p = 690e3, 0.45, 2e3
+    G = E / (2 * (1 + nu))
+    d = np.hypot(a, b)
+    centre = 4 * (1 - nu**2) * p / (np.pi * E) * (a * np.log((b + d) / a) + b * np.log((a + d) / b))
+    pts = np.array([[0.0, 0.0, 0.0]] + [[sx * a, sy * b, 0.0] for sx in (1, -1) for sy in (1, -1)])
+    u = hs.elastic_displacement(pts, a, b, G, nu, p=p)
+    # Both closed forms, round-off only.
+    np.testing.assert_allclose(u[:, 2], [centre] + [centre / 2] * 4, rtol=1e-12)
+    # Symmetry: no in-plane displacement at the centre; at the corners it points to the centre.
+    np.testing.assert_allclose(u[0, :2], 0.0, atol=1e-15 * centre)
+    np.testing.assert_array_less(0.0, -u[1:, :2] * np.sign(pts[1:, :2]))
+
+
+@pytest.mark.parametrize("load", LOADS)
+def test_displacement_finite_and_continuous_at_the_surface(load):
+    # Surface points on edges, corners, inside and outside the patch: finite, and the limit of
+    # the interior values (u(z) - u(0) = O(z ln z) next to an edge, 3e-11 b at z = 1e-12 b).
+    on = [(sx * A, sy * B) for sx in (1, -1) for sy in (1, -1)]
+    on += [(A, 0.0), (-A, 0.4 * B), (0.2 * A, B), (0.0, -B), (0.0, 0.0), (2 * A, 3 * B), (0.3 * A, -7 * B)]
+    surf = np.array([(x, y, 0.0) for x, y in on])
+    near = surf + np.array([0.0, 0.0, 1e-12 * B])
+    u0 = np.concatenate(hs.displacement_parts(surf, A, B, load), axis=-1)
+    uz = np.concatenate(hs.displacement_parts(near, A, B, load), axis=-1)
+    assert np.all(np.isfinite(u0))
+    np.testing.assert_allclose(u0, uz, rtol=0, atol=1e-9 * B)
+
+
+def test_displacement_far_field_is_point_force():
+    # Boussinesq and Cerruti point-force displacements (Johnson 1985, eqs 3.22 and 3.32):
+    # 4 pi G u / F; the patch field tends to them as (size / distance)^2.
+    pt = 20 * A * np.array([0.6, 0.3, 0.74]) / np.linalg.norm([0.6, 0.3, 0.74])
+    X, Y, z = pt
+    rho = np.linalg.norm(pt)
+    k = 0.1  # 1 - 2 nu for nu = 0.45
+    normal = np.array([X * z / rho**3 - k * X / (rho * (rho + z)),
+                       Y * z / rho**3 - k * Y / (rho * (rho + z)),
+                       z**2 / rho**3 + (1 + k) / rho])
+    tangential = np.array([1 / rho + X**2 / rho**3 + k * (1 / (rho + z) - X**2 / (rho * (rho + z) ** 2)),
+                           X * Y / rho**3 - k * X * Y / (rho * (rho + z) ** 2),
+                           X * z / rho**3 + k * X / (rho * (rho + z))])
+    force = 4 * A * B
+    for load, ref in (("normal", normal), ("tangential", tangential)):
+        u1, u2 = hs.displacement_parts(pt, A, B, load)
+        got = 4 * np.pi * (u1 + k * u2) / force
+        assert np.max(np.abs(got - ref)) / np.max(np.abs(ref)) < 2 * (1 / 20) ** 2
+
+
+def test_viscoelastic_displacement_step_load_creeps_to_the_relaxed_field():
+    mat = DEFAULT_TISSUE
+    pts = np.concatenate([_random_points(3, seed=9), [[0.0, 0.0, 0.0], [A, B, 0.0]]])
+    t = np.array([0.0, 1.0, 10.0, 100.0, 1e3, 1e6])
+    P0, alpha = 2e3, np.radians(30)
+    u = hs.viscoelastic_displacement(pts, A, B, mat, t, np.full_like(t, P0), alpha)
+    assert u.shape == (len(t), len(pts), 3)
+    p, q = P0 * np.cos(alpha), P0 * np.sin(alpha)
+    # t = 0+: the instantaneous elastic field (G0, nu0); t >> lambda_max (~ 400 s): the relaxed
+    # one, with nu_inf = (3K - 2G_inf) / (2 (3K + G_inf)). Elastic closed form vs exact creep
+    # functions: round-off (e^(-1e6/400) = 0).
+    k = mat.bulk_modulus
+    nu_inf = (3 * k - 2 * mat.G_inf) / (2 * (3 * k + mat.G_inf))
+    first = hs.elastic_displacement(pts, A, B, mat.G0, mat.nu0, p, q)
+    relaxed = hs.elastic_displacement(pts, A, B, mat.G_inf, nu_inf, p, q)
+    np.testing.assert_allclose(u[0], first, rtol=1e-12, atol=1e-14 * np.abs(first).max())
+    np.testing.assert_allclose(u[-1], relaxed, rtol=1e-12, atol=1e-14 * np.abs(relaxed).max())
+    # The dent creeps: u_z at the centre grows monotonically, by G0 / G_inf roughly.
+    dent = u[:, 3, 2]
+    assert np.all(np.diff(dent) > 0)
+    assert 1.3 < dent[-1] / dent[0] < mat.G0 / mat.G_inf
+
+
+def test_viscoelastic_displacement_obeys_the_constitutive_law():
+    # Independent of the creep functions: the strain history eps(t) of the computed u(t), fed to
+    # the relaxation form sigma = 2 int G(t - s) de(s) + K tr eps I (G(t) the shear Prony series),
+    # must give viscoelastic_stress. The strain is smooth in t but enters piecewise linearly:
+    # error <~ (dt / tau_min)^2 / 8 ~ 1e-6 for dt = 0.05 s against tauG_1 ~ 16.8 s (measured 4.5e-9;
+    # a quasi-elastic J(t) = 1 / G(t) in place of the creep compliance misses by 3e-2).
+    mat = DEFAULT_TISSUE
+    pts = _random_points(3, seed=10)
+    t = np.linspace(0.0, 300.0, 6001)
+    P = 1e3 * np.minimum(1.0, t / 20.0)  # ramp over 20 s, then hold
+    alpha = np.radians(40)
+    g = _gradient(lambda p: np.moveaxis(hs.viscoelastic_displacement(p, A, B, mat, t, P, alpha), 0, -1)
+                  .reshape(p.shape[:-1] + (3 * len(t),)), pts)
+    g = np.moveaxis(g.reshape(len(pts), 3, len(t), 3), 2, 0)  # (n_t, n_pts, 3, 3)
+    eps = 0.5 * (g + np.swapaxes(g, -1, -2))
+    tr = np.trace(eps, axis1=-2, axis2=-1)
+    dev = eps - tr[..., None, None] * np.eye(3) / 3
+    g_inf, g_j, tau_g = mat.shear_prony()
+    flat = dev.reshape(len(t), -1)
+    s_dev = 2 * hered.prony_hereditary_integral(t, flat, g_inf, g_j, tau_g).reshape(dev.shape)
+    sigma = _voigt(s_dev + mat.bulk_modulus * tr[..., None, None] * np.eye(3))
+    ref = hs.viscoelastic_stress(pts, A, B, mat, t, P, alpha)
+    scale = np.abs(ref).max()
+    err = np.max(np.abs(sigma - ref)) / scale
+    assert err < 1e-6, err
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: hs.displacement_parts([[0.0, 0.0, -1e-9]], A, B, "normal"), "z must be >= 0"),
+        (lambda: hs.displacement_parts([[0.0, 0.0, 0.0]], A, B, "shear"), "load must be one of"),
+        (lambda: hs.elastic_displacement([[0.0, 0.0, 0.0]], A, B, 0.0, 0.3), "G must lie in"),
+        (lambda: hs.elastic_displacement([[0.0, 0.0, 0.0]], A, B, 1e5, 0.5), "nu must lie in"),
+        (lambda: hs.viscoelastic_displacement([[0.0, 0.0, 0.0]], A, B, DEFAULT_TISSUE, [0.0, 1.0],
+                                              [1.0], 0.0), "P must have the shape of t"),
+    ],
+)
+def test_displacement_bad_input(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
