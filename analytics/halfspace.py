@@ -34,7 +34,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import xlogy
 
 from analytics.hereditary import prony_hereditary_integral
 from analytics.materials import PronyMaterial
@@ -72,20 +71,13 @@ def _log_plus_rho(u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
     """ln(u + rho) with rho = sqrt(u^2 + c2), free of cancellation for u < 0.
 
     For u < 0, u + rho = c2 / (rho - u): the direct sum loses all digits when |u| >> sqrt(c2).
+    The arguments are floored at the smallest normal float: for z > 0 that changes nothing,
+    and on the surface z = 0 the logarithm diverges only where c2 = 0 or rho = 0, where the
+    displacements multiply it by a vanishing weight (X, Y or z), whose product's limit
+    w ln|w| -> 0 the finite floor returns.
     """
-    l = np.log(rho + np.abs(u))
-    return np.where(u >= 0.0, l, np.log(c2) - l)
-
-
-def _xlog_plus_rho(w: NDArray, u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
-    """w ln(u + rho) as :func:`_log_plus_rho`, and 0 where w = 0.
-
-    On the surface z = 0 the logarithm diverges where u + rho = 0 (c2 = 0, u <= 0), and there
-    the weight w (X, Y or z, a factor of c2) vanishes too: the product's limit w ln|w| -> 0 is
-    what ``xlogy`` returns.
-    """
-    l = xlogy(w, rho + np.abs(u))
-    return np.where(u >= 0.0, l, xlogy(w, c2) - l)
+    l = np.log(np.maximum(rho + np.abs(u), _TINY))
+    return np.where(u >= 0.0, l, np.log(np.maximum(c2, _TINY)) - l)
 
 
 def _atan_psi1_xx(X: NDArray, Y: NDArray, X2: NDArray, Y2: NDArray, z: NDArray, rho: NDArray) -> NDArray:
@@ -160,30 +152,31 @@ def _displacement_corner_sums(pts: NDArray, a: float, b: float) -> dict[str, NDA
     X = x + _SX * a
     Y = y + _SY * b
     X2, Y2, z2 = X * X, Y * Y, z * z
-    Xz2 = X2 + z2
-    Yz2 = Y2 + z2
     rho = np.sqrt(X2 + Y2 + z2)
-    rho_z = rho + z
-    z_lnY = _xlog_plus_rho(z, Y, rho, Xz2)
-    z_lnX = _xlog_plus_rho(z, X, rho, Yz2)
+    ln_y = _log_plus_rho(Y, rho, X2 + z2)
+    ln_x = _log_plus_rho(X, rho, Y2 + z2)
+    ln_rz = np.log(np.maximum(rho + z, _TINY))
+    # arctan2(XY, z rho) = atan(XY / (z rho)) for z > 0; the factor z makes z T 0 at z = 0.
+    T = np.arctan2(X * Y, z * rho)
     A_xy = _atan_psi1_xx(X, Y, X2, Y2, z, rho)
-    A_yx = _atan_psi1_xx(Y, X, Y2, X2, z, rho)
+    z_lnY = z * ln_y
+    z_lnX = z * ln_x
 
     def csum(g: NDArray) -> NDArray:
         return g @ _SIGN
 
     return {
-        "X_lnY": csum(_xlog_plus_rho(X, Y, rho, Xz2)),
-        "Y_lnX": csum(_xlog_plus_rho(Y, X, rho, Yz2)),
+        "X_lnY": csum(X * ln_y),
+        "Y_lnX": csum(Y * ln_x),
         "z_lnY": csum(z_lnY),
         "z_lnX": csum(z_lnX),
-        "L_Y": csum(xlogy(Y, rho_z) + z_lnY + X * A_xy),
-        "L_X": csum(xlogy(X, rho_z) + z_lnX + Y * A_yx),
-        # arctan2(XY, z rho) = atan(XY / (z rho)) for z > 0, and the factor z makes it 0 at z = 0.
-        "z_T": csum(z * np.arctan2(X * Y, z * rho)),
+        "L_Y": csum(Y * ln_rz + z_lnY + X * A_xy),
+        # A(Y, X) = T - A(X, Y) pointwise (z = 0 included), one arctan2 fewer.
+        "L_X": csum(X * ln_rz + z_lnX + Y * (T - A_xy)),
+        "z_T": csum(z * T),
         "z_A": csum(z * A_xy),
         "rho": csum(rho),
-        "z_lnRz": csum(xlogy(z, rho_z)),
+        "z_lnRz": csum(z * ln_rz),
     }
 
 
