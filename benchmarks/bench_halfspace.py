@@ -3,6 +3,10 @@
 Prints one table: points per second and max relative error (against a high-order quadrature
 reference on a sample of points) for
   * the closed-form path (both load types, S1 and S2, all six components, plus Tresca),
+  * the closed-form displacements (both load types, U1 and U2, three components, plus the
+    elastic u), timed alternately with the stresses on the same points; its rate is also
+    given relative to the stresses' (its accuracy is checked in tests/test_halfspace.py:
+    there is no quadrature reference for it here),
   * the composite Gauss quadrature path at a few orders,
   * a per-point, per-component adaptive double quadrature (scipy dblquad) in the style of the
     source's MATLAB code (its dblquad/quad2d calls), the baseline.
@@ -49,6 +53,15 @@ def closed_form(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     k = 1.0 - 2.0 * NU
     stress = parts["normal"][0] + k * parts["normal"][1] + parts["tangential"][0] + k * parts["tangential"][1]
     return fields, tresca(stress)
+
+
+def closed_form_displacement(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    parts = hs.all_displacement_parts(points, A, B)
+    fields = np.concatenate([parts["normal"][0], parts["normal"][1],
+                             parts["tangential"][0], parts["tangential"][1]], axis=-1)
+    k = 1.0 - 2.0 * NU
+    u = parts["normal"][0] + k * parts["normal"][1] + parts["tangential"][0] + k * parts["tangential"][1]
+    return fields, u
 
 
 def quadrature(points: np.ndarray, order: int) -> np.ndarray:
@@ -103,9 +116,15 @@ def main() -> None:
     rows = []
     big = sample_points(args.points, seed=12)
     closed_form(big[:1000])  # warm-up
-    t_cf, _ = timed(closed_form, big, repeat=3)
+    closed_form_displacement(big[:1000])
+    # Alternate the two so that both see the same load of the shared machine; best of three.
+    t_cf, t_u = np.inf, np.inf
+    for _ in range(3):
+        t_cf = min(t_cf, timed(closed_form, big)[0])
+        t_u = min(t_u, timed(closed_form_displacement, big)[0])
     cf_fields, _ = closed_form(sample)
     rows.append(("closed form, 24 fields + Tresca", args.points / t_cf, rel_err(cf_fields, reference)))
+    rows.append(("closed form displacement, 12 fields + u", args.points / t_u, float("nan")))
 
     for order in (8, 16, 32):
         t_q, q = timed(quadrature, sample[: max(5, args.sample // 4)], order)
@@ -119,9 +138,10 @@ def main() -> None:
 
     print(f"Stage I half-space stresses, a = {A} m, b = {B} m; one core; reference: order-64 "
           f"graded Gauss quadrature on {args.sample} points ({t_ref:.1f} s)")
-    print(f"{'method':<36} {'points/s':>12} {'max rel err':>12} {'speed-up vs baseline':>22}")
+    print(f"{'method':<40} {'points/s':>12} {'max rel err':>12} {'speed-up vs baseline':>22}")
     for name, rate, err in rows:
-        print(f"{name:<36} {rate:>12.4g} {err:>12.2e} {rate / base_rate:>22.4g}")
+        print(f"{name:<40} {rate:>12.4g} {err:>12.2e} {rate / base_rate:>22.4g}")
+    print(f"displacement rate / stress rate (same points, same run): {t_cf / t_u:.2f}")
 
 
 if __name__ == "__main__":
