@@ -1,6 +1,7 @@
-"""Contour maps of Stage I stress fields in the planes O-xz and O-yz (matplotlib, Agg backend).
+"""Contour maps of Stage I stress and displacement fields in the planes O-xz and O-yz, the
+surface profile and the dent's history (matplotlib, Agg backend).
 
-Conventions: SI units on input (m, Pa); maps are drawn in mm and kPa. x along the blade length
+Conventions: SI units on input (m, Pa, s); maps are drawn in mm and kPa, displacements in um. x along the blade length
 (slicing direction), y across the blade, z pointing into the material (depth, z > 0 inside);
 tension-positive stress; Voigt order [xx, yy, zz, yz, xz, xy] on the last axis of stress arrays.
 As in the source's figures, the depth axis z points down. A plane field is sampled on a grid
@@ -27,12 +28,14 @@ from matplotlib.contour import QuadContourSet  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-__all__ = ["COMPONENTS", "Plane", "tresca_map", "stress_component_map", "tresca_figure",
-           "stress_component_figure", "save_figure"]
+__all__ = ["COMPONENTS", "DISPLACEMENT_COMPONENTS", "Plane", "tresca_map", "stress_component_map",
+           "tresca_figure", "stress_component_figure", "displacement_figure",
+           "surface_profile_figure", "dent_history_figure", "save_figure"]
 
 Plane = Literal["xz", "yz"]
 COMPONENTS: tuple[str, ...] = ("xx", "yy", "zz", "yz", "xz", "xy")
-_MM, _KPA = 1e3, 1e-3
+DISPLACEMENT_COMPONENTS: tuple[str, ...] = ("x", "y", "z")
+_MM, _KPA, _UM = 1e3, 1e-3, 1e6
 
 
 def _grid(h: ArrayLike, z: ArrayLike, field: ArrayLike, plane: str) -> tuple[NDArray, NDArray, NDArray]:
@@ -130,13 +133,23 @@ def stress_component_map(
     s = finite_array("stress", stress)
     if s.ndim != 3 or s.shape[-1] != 6:
         raise ValueError(f"stress must have shape (n_z, n_h, 6), got {s.shape}")
-    h_arr, z_arr, comp = _grid(h, z, s[..., COMPONENTS.index(component)], plane)
-    top = max(float(np.abs(comp).max()), np.finfo(float).tiny) * _KPA
-    cs = ax.contourf(h_arr * _MM, z_arr * _MM, comp * _KPA,
+    return _diverging_map(ax, h, z, s[..., COMPONENTS.index(component)], _KPA,
+                          f"sigma_{component} (kPa)", plane=plane, levels=levels,
+                          colorbar=colorbar, title=title)
+
+
+def _diverging_map(
+    ax: Axes, h: ArrayLike, z: ArrayLike, field: ArrayLike, unit: float, label: str, *,
+    plane: Plane, levels: int, colorbar: bool, title: str | None,
+) -> QuadContourSet:
+    """Filled contours of ``field`` (n_z, n_h) times ``unit``, colours symmetric about 0."""
+    h_arr, z_arr, comp = _grid(h, z, field, plane)
+    top = max(float(np.abs(comp).max()) * unit, np.finfo(float).tiny)
+    cs = ax.contourf(h_arr * _MM, z_arr * _MM, comp * unit,
                      levels=MaxNLocator(nbins=levels, symmetric=True).tick_values(-top, top),
                      cmap="RdBu_r")
     if colorbar:
-        ax.figure.colorbar(cs, ax=ax, label=f"sigma_{component} (kPa)")
+        ax.figure.colorbar(cs, ax=ax, label=label)
     _decorate(ax, plane, title)
     return cs
 
@@ -173,6 +186,71 @@ def stress_component_figure(
     fig, axes = plt.subplots(2, 3, figsize=(13.0, 6.6), constrained_layout=True)
     for ax, comp in zip(axes.flat, COMPONENTS):
         stress_component_map(ax, h, z, stress, comp, plane=plane, title=f"sigma_{comp}")
+    fig.suptitle(suptitle)
+    return fig
+
+
+def displacement_figure(
+    h: ArrayLike, z: ArrayLike, displacement: ArrayLike, *, plane: Plane, suptitle: str
+) -> Figure:
+    """The three components of ``displacement`` (n_z, n_h, 3) in m, one panel each, in um.
+
+    u_z > 0 points into the material (down in the maps).
+    """
+    u = finite_array("displacement", displacement)
+    if u.ndim != 3 or u.shape[-1] != 3:
+        raise ValueError(f"displacement must have shape (n_z, n_h, 3), got {u.shape}")
+    fig, axes = plt.subplots(1, 3, figsize=(13.0, 3.6), constrained_layout=True)
+    for ax, k, comp in zip(axes, range(3), DISPLACEMENT_COMPONENTS):
+        _diverging_map(ax, h, z, u[..., k], _UM, f"u_{comp} (um)", plane=plane, levels=20,
+                       colorbar=True, title=f"u_{comp}")
+    fig.suptitle(suptitle)
+    return fig
+
+
+def surface_profile_figure(
+    x: ArrayLike, dent_x: Mapping[float, ArrayLike], y: ArrayLike, dent_y: Mapping[float, ArrayLike],
+    *, suptitle: str,
+) -> Figure:
+    """Surface dent u_z(z = 0) along the blade (y = 0) and across it (x = 0), one curve per time.
+
+    ``x`` (n_x,), ``y`` (n_y,) in m; ``dent_x``, ``dent_y`` map the time in s to u_z (n_x,),
+    (n_y,) in m, drawn positive down (into the material), in um.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8), constrained_layout=True)
+    for ax, coord, dents, name in ((axes[0], x, dent_x, "x, along the blade (y = 0)"),
+                                   (axes[1], y, dent_y, "y, across the blade (x = 0)")):
+        c = finite_array("coordinate", coord)
+        for t, dent in dents.items():
+            ax.plot(c * _MM, finite_array("dent", dent) * _UM, label=f"t = {t:.3g} s")
+        ax.set_xlabel(f"{name} (mm)")
+        ax.set_ylabel("u_z at z = 0 (um, into the material)")
+        if not ax.yaxis_inverted():
+            ax.invert_yaxis()
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=8)
+    fig.suptitle(suptitle)
+    return fig
+
+
+def dent_history_figure(
+    t: ArrayLike, load: ArrayLike, dents: Mapping[str, ArrayLike], *, suptitle: str
+) -> Figure:
+    """The dent u_z(t) (curves labelled by ``dents``' keys, m) under the load history P(t) (Pa).
+
+    ``t`` (n_t,) in s; each curve (n_t,) in m, drawn in um; the load on a second axis in kPa.
+    """
+    t_arr = finite_array("t", t)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), constrained_layout=True)
+    for name, dent in dents.items():
+        ax.plot(t_arr, finite_array("dent", dent) * _UM, label=name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("dent u_z at the centre (um)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    twin = ax.twinx()
+    twin.plot(t_arr, finite_array("load", load) * _KPA, color="0.6", ls=":", label="P(t)")
+    twin.set_ylabel("P (kPa), dotted")
     fig.suptitle(suptitle)
     return fig
 

@@ -24,9 +24,17 @@ there). The spatial parts S1, S2 are computed once per plane and the hereditary 
 ``int V dP`` once for the load history (sampled at nt points on [0, max(times)] plus the
 requested times); every angle and time is then a linear combination of them.
 
+The displacement (correspondence principle with the exact creep functions) is evaluated on the
+same planes and on the surface z = 0, where it is finite everywhere.
+
 Writes to DIR: ``tresca_{plane}_t{time}s.png`` (one panel per angle),
 ``stress_components_{plane}_t{time}s.png`` (six components at the largest angle),
-``summary.json`` and ``summary.md`` (max Tresca per plane, angle and time with its location; with
+``displacement_{plane}_t{time}s.png`` (u_x, u_y, u_z at the largest angle),
+``surface_profile.png`` (the dent u_z at z = 0 along and across the blade at the largest angle,
+at the requested times and at 1/4, 1/2, 3/4 of max(times)), ``dent_history.png`` (the dent at
+the patch centre over [0, max(times)] for every angle, and the instantaneous-elastic dent at the
+largest one), ``summary.json`` and ``summary.md`` (max Tresca per plane, angle and time with its
+location, and the maximum dent on that plane's surface line with its location; with
 ``--tau-c``, the damage-initiation time and location over the history [0, max(times)]).
 Exit code 0 on success, 2 for bad input (message on stderr).
 """
@@ -44,9 +52,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from analytics.damage import first_exceedance, plane_maximum
-from analytics.halfspace import all_stress_parts, hereditary_V
-from analytics.materials import PRESETS, preset
-from analytics.plots import Plane, save_figure, stress_component_figure, tresca_figure
+from analytics.halfspace import (
+    all_displacement_parts,
+    all_stress_parts,
+    hereditary_compliances,
+    hereditary_V,
+)
+from analytics.materials import PRESETS, PronyMaterial, preset
+from analytics.plots import (
+    Plane,
+    dent_history_figure,
+    displacement_figure,
+    save_figure,
+    stress_component_figure,
+    surface_profile_figure,
+    tresca_figure,
+)
 from analytics.stress import tresca
 from analytics.validation import finite_scalar, in_range, positive
 
@@ -119,7 +140,8 @@ def _time_tag(t: float) -> str:
 
 
 def _per_angle(parts: dict[str, tuple[NDArray, NDArray]], deg: float) -> tuple[NDArray, NDArray]:
-    """Spatial parts at slicing angle ``deg``: stress = P(t) S1 + (int V dP)(t) S2, each (..., 6)."""
+    """Spatial parts at slicing angle ``deg``: stress = P(t) S1 + (int V dP)(t) S2, each (..., 6);
+    displacement = (int J dP)(t) U1 + (int C dP)(t) U2, each (..., 3)."""
     ca, sa = np.cos(np.radians(deg)), np.sin(np.radians(deg))
     (n1, n2), (t1, t2) = parts["normal"], parts["tangential"]
     return ca * n1 + sa * t1, ca * n2 + sa * t2
@@ -142,10 +164,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     material = preset(args.material)
 
-    # Load history: piecewise-linear samples of the raised cosine, the requested times included.
-    t_hist = np.union1d(np.linspace(0.0, times[-1], nt), times)
+    # Load history: piecewise-linear samples of the raised cosine, the requested times and the
+    # surface profiles' quarter times included.
+    quarters = times[-1] * np.array([0.25, 0.5, 0.75])
+    t_hist = np.union1d(np.linspace(0.0, times[-1], nt), np.union1d(times, quarters))
     load = p0 * (1.0 - np.cos(2.0 * np.pi * f * t_hist))
     memory = hereditary_V(material, t_hist, load)  # int_0^t V(t - s) dP(s), Pa
+    # int_0^t J(t - s) dP(s) and int_0^t C(t - s) dP(s): the displacement's two compliances.
+    creep = hereditary_compliances(material, t_hist, load)
     t_index = np.searchsorted(t_hist, times)
 
     planes = [_plane("xz", 1.5 * a, xz_depth, nx, nz), _plane("yz", yz_depth, yz_depth, nx, nz)]
@@ -156,16 +182,24 @@ def run(args: argparse.Namespace) -> int:
     for grid in planes:
         parts = all_stress_parts(grid.points, a, b)
         coords = np.stack(np.meshgrid(grid.h, grid.z), axis=-1)  # (n_z, n_h, 2): (h, z)
+        # The plane's surface line z = 0, where the dent is (displacements are finite there).
+        surface = grid.points[0] * np.array([1.0, 1.0, 0.0])
+        surface_parts = all_displacement_parts(surface, a, b)
         taus: dict[int, dict[float, NDArray]] = {k: {} for k in range(len(times))}
         for deg in angles:
             s1, s2 = _per_angle(parts, deg)
+            u1, u2 = _per_angle(surface_parts, deg)
             for k, n in enumerate(t_index):
                 tau = tresca(load[n] * s1 + memory[n] * s2)
                 taus[k][deg] = tau
                 peak = plane_maximum(tau, coords)
+                dent = creep[0][n] * u1[:, 2] + creep[1][n] * u2[:, 2]
+                deepest = int(np.argmax(dent))
                 rows.append({"plane": grid.name, "angle_deg": deg, "time_s": float(t_hist[n]),
                              "P_Pa": float(load[n]), "max_tresca_Pa": peak.value,
-                             "h_m": peak.location[0], "z_m": peak.location[1]})
+                             "h_m": peak.location[0], "z_m": peak.location[1],
+                             "max_dent_m": float(dent[deepest]),
+                             "dent_h_m": float(grid.h[deepest])})
             if tau_c is not None:
                 # One Tresca map per history sample (a loop over times, vectorized over points).
                 history = np.stack([tresca(load[n] * s1 + memory[n] * s2).ravel()
@@ -189,9 +223,19 @@ def run(args: argparse.Namespace) -> int:
                 suptitle=f"Stress components, plane O-{grid.name}, alpha = {largest:g} deg, "
                          f"t = {t_hist[n]:.3g} s")
             files.append(save_figure(fig, args.out / f"stress_components_{grid.name}_t{tag}.png"))
+        u1, u2 = _per_angle(all_displacement_parts(grid.points, a, b), largest)
+        for n in t_index:
+            tag = _time_tag(float(t_hist[n]))
+            fig = displacement_figure(
+                grid.h, grid.z, creep[0][n] * u1 + creep[1][n] * u2, plane=grid.name,
+                suptitle=f"Displacement, plane O-{grid.name}, alpha = {largest:g} deg, "
+                         f"t = {t_hist[n]:.3g} s")
+            files.append(save_figure(fig, args.out / f"displacement_{grid.name}_t{tag}.png"))
+    files += _surface_figures(args.out, planes, a, b, angles, material, t_hist, load, creep,
+                              np.union1d(times, quarters))
 
     summary = {
-        "units": {"length": "m", "time": "s", "stress": "Pa", "angle": "deg"},
+        "units": {"length": "m", "time": "s", "stress": "Pa", "angle": "deg", "displacement": "m"},
         "parameters": {"a": a, "b": b, "P0": p0, "f": f, "material": material.name,
                        "times": times, "angles_deg": angles, "nx": nx, "nz": nz, "nt": nt,
                        "xz_depth": xz_depth, "yz_depth": yz_depth, "tau_c": tau_c},
@@ -209,6 +253,42 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _surface_figures(
+    out: Path, planes: list[_PlaneGrid], a: float, b: float, angles: list[float],
+    material: PronyMaterial, t_hist: NDArray, load: NDArray, creep: tuple[NDArray, NDArray],
+    profile_times: NDArray,
+) -> list[Path]:
+    """The surface profile at ``profile_times`` and the centre dent's history; returns the files.
+
+    Profiles along x (plane O-xz's line) and across y (O-yz's), at the largest angle; the dent
+    history at the centre (0, 0, 0) for every angle, with the instantaneous-elastic dent
+    P(t) (U1 + (1 - 2 nu0) U2) / G0 at the largest angle for comparison (its gap to the
+    viscoelastic curve is the creep).
+    """
+    largest = max(angles, key=abs)
+    profiles = []
+    for grid in planes:
+        u1, u2 = _per_angle(all_displacement_parts(grid.points[0] * np.array([1.0, 1.0, 0.0]), a, b),
+                            largest)
+        profiles.append({float(t_hist[n]): creep[0][n] * u1[:, 2] + creep[1][n] * u2[:, 2]
+                         for n in np.searchsorted(t_hist, profile_times)})
+    fig = surface_profile_figure(planes[0].h, profiles[0], planes[1].h, profiles[1],
+                                 suptitle=f"Surface dent, alpha = {largest:g} deg, {material.name}")
+    files = [save_figure(fig, out / "surface_profile.png")]
+    centre = all_displacement_parts(np.zeros(3), a, b)
+    dents = {}
+    for deg in angles:
+        u1, u2 = _per_angle(centre, deg)
+        dents[f"alpha = {deg:g} deg"] = creep[0] * u1[2] + creep[1] * u2[2]
+    u1, u2 = _per_angle(centre, largest)
+    dents[f"instantaneous elastic, alpha = {largest:g} deg"] = (
+        load * (u1[2] + (1.0 - 2.0 * material.nu0) * u2[2]) / material.G0)
+    fig = dent_history_figure(t_hist, load, dents,
+                              suptitle=f"Dent at the patch centre under P(t), {material.name}")
+    files.append(save_figure(fig, out / "dent_history.png"))
+    return files
+
+
 def _markdown(summary: dict[str, Any]) -> str:
     """Summary tables in Markdown (stresses in kPa, lengths in mm)."""
     p = summary["parameters"]
@@ -223,13 +303,18 @@ def _markdown(summary: dict[str, Any]) -> str:
         "logarithmic edge singularity of the uniform-load idealisation: they grow as the first",
         "grid depth shrinks (docs/stress_and_damage.md), so compare them at equal grids only.",
         "",
-        "| plane | angle (deg) | t (s) | P (kPa) | max Tresca (kPa) | h (mm) | z (mm) |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "The maximum dent is the largest u_z (into the material) on the plane's surface line",
+        "z = 0, at h_dent.",
+        "",
+        "| plane | angle (deg) | t (s) | P (kPa) | max Tresca (kPa) | h (mm) | z (mm) "
+        "| max dent (um) | h_dent (mm) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in summary["max_tresca"]:
         lines.append(f"| O-{r['plane']} | {r['angle_deg']:g} | {r['time_s']:.4g} | "
                      f"{r['P_Pa'] * 1e-3:.4g} | {r['max_tresca_Pa'] * 1e-3:.4g} | "
-                     f"{r['h_m'] * 1e3:.4g} | {r['z_m'] * 1e3:.4g} |")
+                     f"{r['h_m'] * 1e3:.4g} | {r['z_m'] * 1e3:.4g} | "
+                     f"{r['max_dent_m'] * 1e6:.4g} | {r['dent_h_m'] * 1e3:.4g} |")
     if summary["damage_initiation"]:
         lines += [
             "",

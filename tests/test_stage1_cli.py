@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from analytics.__main__ import main
+from analytics.materials import DEFAULT_TISSUE
 
 A, B, P0, F, TAU_C = 0.1, 0.001, 1000.0, 0.5, 1000.0
 ANGLES = [0.0, 30.0, 85.0]
@@ -34,7 +35,9 @@ def _rows(summary: dict[str, Any], plane: str) -> list[dict[str, Any]]:
 def test_files_written(run: tuple[Path, dict[str, Any], str]) -> None:
     out, summary, markdown = run
     for name in ("tresca_xz_t1.000s.png", "tresca_yz_t1.000s.png",
-                 "stress_components_xz_t1.000s.png", "stress_components_yz_t1.000s.png"):
+                 "stress_components_xz_t1.000s.png", "stress_components_yz_t1.000s.png",
+                 "displacement_xz_t1.000s.png", "displacement_yz_t1.000s.png",
+                 "surface_profile.png", "dent_history.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert len(summary["max_tresca"]) == 2 * len(ANGLES)  # planes x angles x one time
@@ -60,6 +63,33 @@ def test_normal_load_matches_long_strip_maximum(run: tuple[Path, dict[str, Any],
     assert r0["max_tresca_Pa"] == pytest.approx(2 * P0 / np.pi, rel=5e-3)
     assert r0["h_m"] == pytest.approx(0.0, abs=1e-12)
     assert r0["z_m"] == pytest.approx(B, rel=1e-12)
+
+
+def test_max_dent_of_the_normal_load_is_loves_centre_dent_with_creep(
+    run: tuple[Path, dict[str, Any], str],
+) -> None:
+    # At alpha = 0 the deepest surface point is the centre, where Love's (1929) dent is
+    # w = 4 p (1 - nu^2) / (pi E) [a ln((b + d)/a) + b ln((a + d)/b)] = p (J + C) L / (4 pi)
+    # with J + C = 2 (1 - nu) / G the creep function of the centre dent. Under a rising load the
+    # hereditary integral lies between D(0) P(t) and D(t) P(t) for a nondecreasing creep function
+    # D = J + C: between the instantaneous-elastic dent and that times D(1 s) / D(0) (1.009).
+    _, summary, markdown = run
+    mat = DEFAULT_TISSUE  # the CLI's default material
+    d = np.hypot(A, B)
+    love = 4 * (1 - mat.nu0**2) / (np.pi * mat.E0) * (A * np.log((B + d) / A) + B * np.log((A + d) / B))
+    k = mat.bulk_modulus
+
+    def creep(t: float) -> float:
+        return float(mat.shear_creep_compliance(t)) + 1 / k - float(mat.relaxation_modulus(t)) / (9 * k * k)
+
+    growth = creep(1.0) / creep(0.0)
+    assert 1.001 < growth < 1.05  # the bound is informative: some creep in 1 s, not much
+    for r in summary["max_tresca"]:
+        assert math.isfinite(r["max_dent_m"]) and r["max_dent_m"] > 0
+        if r["angle_deg"] == 0.0:
+            assert r["dent_h_m"] == pytest.approx(0.0, abs=1e-12)
+            assert love * r["P_Pa"] < r["max_dent_m"] < love * r["P_Pa"] * growth
+    assert "max dent (um)" in markdown
 
 
 def test_max_tresca_grows_with_slicing_angle(run: tuple[Path, dict[str, Any], str]) -> None:
