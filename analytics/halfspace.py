@@ -1,4 +1,5 @@
-"""Stage I: stress field of a (visco)elastic half-space under a blade-edge load on a rectangle.
+"""Stage I: stress and displacement fields of a (visco)elastic half-space under a blade-edge
+load on a rectangle.
 
 The blade edge touches the surface z = 0 over the rectangle |x| <= a, |y| <= b (a: half blade
 length along x, b: half edge width along y) and transmits a uniform normal pressure p pushing
@@ -23,8 +24,15 @@ kernel, where X = x - xi, Y = y - eta are measured from the load point. The deri
 corner functions and the errors of the source's eqs 3.1/3.2 and appendix are in
 ``docs/stage1.md``.
 
-Points exactly on a patch edge at z -> 0 are singular (ln and atan terms diverge or jump); the
-API requires z > 0, where every value is finite. ``quadrature_stress_parts`` integrates the
+The displacement is split as ``u = (traction / G) (U1 + (1 - 2 nu) U2)`` and by the
+correspondence principle ``u(t) = U1 int J dP + U2 int C dP`` with the shear creep compliance J
+and the creep function C of (1 - 2 nu)/G; its corner functions are those of Love's potentials
+themselves and of Cerruti's displacements (docs/stage1.md). Components (u_x, u_y, u_z), m,
+u_z > 0 into the material.
+
+The stresses at points exactly on a patch edge at z -> 0 are singular (ln and atan terms
+diverge or jump); the stress API requires z > 0, where every value is finite (below the corners
+too). The displacements are finite for z >= 0, the surface included. ``quadrature_stress_parts`` integrates the
 point-force kernels numerically and serves as the independent cross-check.
 """
 

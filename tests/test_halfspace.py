@@ -302,7 +302,7 @@ def test_displacement_gradient_gives_the_stress_parts(load):
 
 @pytest.mark.parametrize("a, b", [(A, B), (B, B), (3 * B, B)])
 def test_surface_dent_matches_love(a, b):
-    # Love (1929); Timoshenko & Goodier, Theory of Elasticity, section 138: the surface
+    # Love (1929); Timoshenko & Goodier, Theory of Elasticity, ch. 13: the surface
     # deflection under a uniform pressure p on the rectangle 2a x 2b, at the centre
     # w = (4 (1 - nu^2) p / (pi E)) [a ln((b + d) / a) + b ln((a + d) / b)], d = sqrt(a^2 + b^2),
     # and at a corner half of it (the corner of 2a x 2b is a quarter of the centre of 4a x 4b).
