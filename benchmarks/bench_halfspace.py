@@ -46,22 +46,22 @@ def sample_points(n: int, seed: int) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-def closed_form(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    parts = hs.all_stress_parts(points, A, B)
+def _fields_and_elastic(parts: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Both parts of both loads side by side, and the elastic field (p = q = 1, nu = NU)."""
     fields = np.concatenate([parts["normal"][0], parts["normal"][1],
                              parts["tangential"][0], parts["tangential"][1]], axis=-1)
     k = 1.0 - 2.0 * NU
-    stress = parts["normal"][0] + k * parts["normal"][1] + parts["tangential"][0] + k * parts["tangential"][1]
+    elastic = parts["normal"][0] + k * parts["normal"][1] + parts["tangential"][0] + k * parts["tangential"][1]
+    return fields, elastic
+
+
+def closed_form(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    fields, stress = _fields_and_elastic(hs.all_stress_parts(points, A, B))
     return fields, tresca(stress)
 
 
 def closed_form_displacement(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    parts = hs.all_displacement_parts(points, A, B)
-    fields = np.concatenate([parts["normal"][0], parts["normal"][1],
-                             parts["tangential"][0], parts["tangential"][1]], axis=-1)
-    k = 1.0 - 2.0 * NU
-    u = parts["normal"][0] + k * parts["normal"][1] + parts["tangential"][0] + k * parts["tangential"][1]
-    return fields, u
+    return _fields_and_elastic(hs.all_displacement_parts(points, A, B))
 
 
 def quadrature(points: np.ndarray, order: int) -> np.ndarray:
