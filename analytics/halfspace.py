@@ -91,10 +91,12 @@ def _log_plus_rho(u: NDArray, rho: NDArray, c2: NDArray) -> NDArray:
 def _atan_psi1_xx(X: NDArray, Y: NDArray, X2: NDArray, Y2: NDArray, z: NDArray, rho: NDArray) -> NDArray:
     """Corner function atan(XY (rho - z) / (X^2 rho + z Y^2)) of psi1_xx, regular everywhere.
 
-    rho - z is written (X^2 + Y^2) / (rho + z), which keeps its digits when X, Y << z. The
-    denominator is >= 0 and vanishes only at X = Y = 0 (below a corner, or at z = 0 on an edge
-    line), where the numerator vanishes faster and the limit is 0: arctan2(0, 0) = 0 gives it
-    without the 0/0 of the plain quotient.
+    rho - z is written (X^2 + Y^2) / (rho + z), which keeps its digits when X, Y << z. For
+    z > 0 the denominator is >= 0 and vanishes only at X = Y = 0 (below a corner), where the
+    numerator vanishes faster and the limit is 0: arctan2(0, 0) = 0 gives it without the 0/0
+    of the plain quotient. On the surface z = 0 the function is atan(Y / X), which jumps by pi
+    across X = 0 (an edge line); the displacements use it only multiplied by X or z, which
+    vanish there, and arctan2(0, 0) = 0 gives the products' limit 0.
     """
     # rho + z = 0 only at X = Y = z = 0 (a corner on the surface, displacements only), where
     # the numerator X^2 + Y^2 is 0 too: the floor keeps that point 0 rather than 0/0.
