@@ -52,7 +52,8 @@ class Response:
     y: NDArray[np.float64]  # (n,) their offsets from the strip centre, m
     szz: NDArray[np.float64]
     syy: NDArray[np.float64]
-    dent: float
+    dent: float  # u_z(centre) - u_z(far), m
+    y_far: float  # offset of the far surface point from the centre, m (the FE node nearest Y_FAR b)
 
 
 class StripModel:
@@ -144,7 +145,8 @@ class StripModel:
         u = m.displacements()[:, 2]
         centre = self.strip[np.argmin(np.abs(m.mesh.nodes[self.strip, 0] - self.yc))]
         return Response(z=C[idx, 1], y=C[idx, 0] - self.yc, szz=S[idx, 2], syy=S[idx, 1],
-                        dent=float(u[centre] - u[self.far]))
+                        dent=float(u[centre] - u[self.far]),
+                        y_far=float(m.mesh.nodes[self.far, 0] - self.yc))
 
 
 def stage1(material: PronyMaterial, t: float, at: Response) -> Response:
@@ -154,9 +156,10 @@ def stage1(material: PronyMaterial, t: float, at: Response) -> Response:
     load = np.full(times.shape, P)
     pts = np.stack([np.zeros_like(at.z), at.y, at.z], axis=-1)
     s = viscoelastic_stress(pts, a, B, material, times, load, 0.0)[-1]
-    surf = np.array([[0.0, 0.0, 0.0], [0.0, Y_FAR * B, 0.0]])
+    surf = np.array([[0.0, 0.0, 0.0], [0.0, at.y_far, 0.0]])
     u = viscoelastic_displacement(surf, a, B, material, times, load, 0.0)[-1]
-    return Response(z=at.z, y=at.y, szz=s[:, 2], syy=s[:, 1], dent=float(u[0, 2] - u[1, 2]))
+    return Response(z=at.z, y=at.y, szz=s[:, 2], syy=s[:, 1], dent=float(u[0, 2] - u[1, 2]),
+                    y_far=at.y_far)
 
 
 def compare(h_over_b: float, depth: float = DEPTH, dt: float = DT,
@@ -174,7 +177,8 @@ def compare(h_over_b: float, depth: float = DEPTH, dt: float = DT,
         ref = stage1(material, t, fe)
         out[name] = {"szz": (fe.szz - ref.szz) / P, "syy": (fe.syy - ref.syy) / P,
                      "dent": np.array([(fe.dent - ref.dent) / ref.dent]),
-                     "z": fe.z, "ref_szz": ref.szz / P, "ref_dent": np.array([ref.dent])}
+                     "z": fe.z, "ref_szz": ref.szz / P, "ref_dent": np.array([ref.dent]),
+                     "y_far": np.array([fe.y_far])}
     return out
 
 
@@ -197,7 +201,7 @@ def main() -> None:
             print(f"| {name} | b/{hb:g} | {szz} | {syy} | {r['dent'][0]:+.4f} |")
     for name, r in results[args.h_over_b[-1]].items():
         print(f"Stage I {name}: sigma_zz / p = {np.round(r['ref_szz'], 4).tolist()} at z = "
-              f"{np.round(r['z'] / B, 3).tolist()} b; dent u_z(0) - u_z({Y_FAR:g} b) = "
+              f"{np.round(r['z'] / B, 3).tolist()} b; dent u_z(0) - u_z({r['y_far'][0] / B:.3f} b) = "
               f"{r['ref_dent'][0] * 1e6:.4f} um")
 
 

@@ -26,15 +26,16 @@ def test_fe_strip_matches_stage1(coarse: dict, response: str) -> None:
     r = coarse[response]
     # Measured at b/5 (docs/stage1.md): sigma_zz within 0.0018 p on the axis at z = 1, 2, 4 b
     # (second order in h: 0.0004 p at b/10); sigma_yy within 0.0061 p, which does not converge
-    # with h: the layer's rigid base and sides add ~ F / (pi H) = 2 b p / (pi 80 b) = 0.008 p
-    # (halved by a layer twice as thick); the relative dent u_z(0) - u_z(4b) within 2.0%.
+    # with h (0.0048 p at b/20): the layer's rigid base and sides, of order F / (pi H) =
+    # 2 b p / (pi 80 b) = 0.008 p; the relative dent u_z(0) - u_z(3.9 b) within 4e-4 (9e-4 at
+    # b/10 and b/20, the layer's share).
     assert np.max(np.abs(r["szz"])) < 0.004
     assert np.max(np.abs(r["syy"])) < 0.01
-    assert abs(r["dent"][0]) < 0.03
+    assert abs(r["dent"][0]) < 3e-3
 
 
 def test_fe_creep_of_the_dent_matches_stage1(coarse: dict) -> None:
-    # The creep ratio relaxed / instantaneous dent, Stage I's 2.6462 / 1.7472 = 1.515, is
+    # The creep ratio relaxed / instantaneous dent, Stage I's 2.6193 / 1.7295 = 1.515, is
     # reproduced much better than either dent (the mesh error is the same in both): measured
     # 3e-5 at b/5, asserted 2e-4.
     inst, rel = coarse["instantaneous"], coarse["relaxed"]
