@@ -1,7 +1,6 @@
 """BladeCut analytics: Prony viscoelastic materials and their fitting, the Stage I half-space
 stresses and displacements under a blade-edge load (correspondence principle), principal and
-Tresca stress fields,
-damage-initiation prediction and plots.
+Tresca stress fields, damage-initiation prediction and plots.
 
 Conventions: SI units (m, s, Pa, N); x along the blade length (slicing direction), y across the
 blade, z pointing into the material; tension-positive stress; Voigt order [xx, yy, zz, yz, xz, xy].
