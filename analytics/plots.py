@@ -201,9 +201,14 @@ def displacement_figure(
     if u.ndim != 3 or u.shape[-1] != 3:
         raise ValueError(f"displacement must have shape (n_z, n_h, 3), got {u.shape}")
     fig, axes = plt.subplots(1, 3, figsize=(13.0, 3.6), constrained_layout=True)
+    # A component zero by symmetry (u_y on y = 0) is round-off; drawn as such it would show
+    # noise on a 1e-14 um scale, so it is drawn as 0 and labelled.
+    floor = 1e-9 * float(np.abs(u).max())
     for ax, k, comp in zip(axes, range(3), DISPLACEMENT_COMPONENTS):
-        _diverging_map(ax, h, z, u[..., k], _UM, f"u_{comp} (um)", plane=plane, levels=20,
-                       colorbar=True, title=f"u_{comp}")
+        zero = float(np.abs(u[..., k]).max()) <= floor
+        _diverging_map(ax, h, z, np.zeros_like(u[..., k]) if zero else u[..., k], _UM,
+                       f"u_{comp} (um)", plane=plane, levels=20, colorbar=not zero,
+                       title=f"u_{comp}" + (" = 0 (below 1e-9 of max |u|: round-off)" if zero else ""))
     fig.suptitle(suptitle)
     return fig
 
