@@ -419,6 +419,32 @@ def _kink_step(gap, nrm, du, m):
 
 
 @kernel
+def _trial(X, u, du, step, u_free, W, bp, V, NR, r, anc, kn, kt, mu, ut, ft, jt, gt, nt, st, pt,
+           slt, Rt):
+    """The trial iterate ut = u + step du with its forces and residual in place (the arrays of
+    :func:`_forces` and R); returns (max |R|, |R|^2, W f) of the trial."""
+    m = u.shape[0]
+    for i in range(m):
+        for a in range(3):
+            ut[i, a] = u[i, a] + step * du[i, a]
+    _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
+    return _residual(ut, u_free, W, ft, Rt)
+
+
+@kernel
+def _converged(du, step, gap, act_prev, rn, tol):
+    """(whether the contact iteration has converged, the contact set (m,) bool of the iterate):
+    max |R| = ``rn`` and the last correction ``step`` du both <= ``tol`` (m) with the contact
+    set of the previous iterate ``act_prev`` unchanged."""
+    act = gap < 0.0
+    same = True
+    for i in range(gap.shape[0]):
+        if act[i] != act_prev[i]:
+            same = False
+    return rn <= tol and np.max(np.abs(du)) * step <= tol and same, act
+
+
+@kernel
 def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_iter, Jinv0,
                    have_jinv):
     """Newton iteration of the condensed contact problem (see envs.tissue.contact).
@@ -468,11 +494,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         rn_t = rn
         r2_t = r2
         for _ls in range(12):
-            for i in range(m):
-                for a in range(3):
-                    ut[i, a] = u[i, a] + step * du[i, a]
-            _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
-            rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
+            rn_t, r2_t, Wf_t = _trial(X, u, du, step, u_free, W, bp, V, NR, r, anc, kn, kt, mu,
+                                      ut, ft, jt, gt, nt, st, pt, slt, Rt)
             if chord or r2_t <= (1.0 - 1e-4 * step) * r2 or rn_t <= tol or step < 1e-3:
                 break
             if step == step0:
@@ -512,13 +535,8 @@ def contact_newton(X, u_free, u_start, W, bp, V, NR, r, anc, kn, kt, mu, tol, ma
         rn = rn_t
         r2 = r2_t
         Wf = Wf_t
-        dmax = np.max(np.abs(du)) * step
-        act = gap < 0.0
-        same = True
-        for i in range(m):
-            if act[i] != act_prev[i]:
-                same = False
-        if rn <= tol and dmax <= tol and same:
+        done, act = _converged(du, step, gap, act_prev, rn, tol)
+        if done:
             if not chord:
                 Jinv = _newton_direction(W, jac, gap, R, True)[1]
             return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
@@ -618,7 +636,7 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
     u = u_free.copy()
     f, jac, gap, nrm, sT, pn, slip, R = _iterate_arrays(m)
     _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
-    rn, r2, Wf = _residual(u, u_free, W, f, R)
+    rn, _, Wf = _residual(u, u_free, W, f, R)
     ut = np.empty((m, 3))
     ft, jt, gt, nt, st, pt, slt, Rt = _iterate_arrays(m)
     fe, je, ge, ne, se, pe, sle, Re = _iterate_arrays(m)
@@ -659,10 +677,8 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
                 du = _newton_direction(W, jac_s, gap, R, False)[0]
             step = _kink_step(gap, nrm, du, m)
             eps = 1e-6
-            for i in range(m):
-                for a in range(3):
-                    ut[i, a] = u[i, a] + eps * du[i, a]
-            _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, fe, je, ge, ne, se, pe, sle)
+            _trial(X, u, du, eps, u_free, W, bp, V, NR, r, anc, kn, kt, mu, ut, fe, je, ge, ne,
+                   se, pe, sle, Re)
             slope = _merit_change(X, u, ut, gap, ge, nrm, d0, Winv, dofs, bp, anc, kn, kt,
                                   cone) / eps
             if slope < 0.0 or rn <= tol:  # (at a solution the slope is round-off)
@@ -672,26 +688,16 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
         # taken all the same: the merit changes with the frozen cones from one iteration to
         # the next, and only the convergence test below accepts a solution
         for _ls in range(31):
-            for i in range(m):
-                for a in range(3):
-                    ut[i, a] = u[i, a] + step * du[i, a]
-            _forces(X, ut, bp, V, NR, r, anc, kn, kt, mu, ft, jt, gt, nt, st, pt, slt)
-            rn_t, r2_t, Wf_t = _residual(ut, u_free, W, ft, Rt)
+            rn_t, _, Wf_t = _trial(X, u, du, step, u_free, W, bp, V, NR, r, anc, kn, kt, mu,
+                                      ut, ft, jt, gt, nt, st, pt, slt, Rt)
             if (rn_t <= tol or _merit_change(X, u, ut, gap, gt, nrm, d0, Winv, dofs, bp, anc,
                                              kn, kt, cone) <= 1e-4 * step * slope):
                 break
             step *= 0.5
         _take_iterate(u, f, jac, gap, nrm, sT, pn, slip, R, ut, ft, jt, gt, nt, st, pt, slt, Rt)
-        rn = rn_t
-        r2 = r2_t
-        Wf = Wf_t
-        dmax = np.max(np.abs(du)) * step
-        act = gap < 0.0
-        same = True
-        for i in range(m):
-            if act[i] != act_prev[i]:
-                same = False
-        if rn <= tol and dmax <= tol and same:
+        rn, Wf = rn_t, Wf_t
+        done, act = _converged(du, step, gap, act_prev, rn, tol)
+        if done:
             Jinv = _newton_direction(W, jac, gap, R, True)[1]
             return u, f, gap, nrm, sT, pn, slip, it, rn, True, Jinv, Wf
         act_prev = act
