@@ -1,5 +1,6 @@
 """The compiled banded Cholesky solve (envs.tissue.band) against SciPy's wrappers of the same
-BLAS/LAPACK routines: bit-identical, since it calls the same dtbsv in the same order."""
+BLAS/LAPACK routines: bit-identical to the same dtbsv called in the same order, equal to
+round-off to LAPACK's dpbtrs (whose order is the LAPACK build's)."""
 
 from __future__ import annotations
 
@@ -27,10 +28,16 @@ def _solver(n: int, bw: int) -> SPDSolver:
 def test_band_solve_is_scipy_dtbsv_bit_for_bit(n, bw):
     lu = _solver(n, bw)
     b = np.random.default_rng(1).standard_normal(lu.n)
-    # the solver's two sweeps (lower, then the upper copy) and LAPACK dpbtrs (lower, transposed)
+    # the solver's two sweeps (lower, then the upper copy): the same dtbsv of the same library
+    # in the same order, so bit-identical on any machine
     np.testing.assert_array_equal(band_cholesky_solve(DTBSV, lu._c, lu._cu, b), lu._sweeps(b))
-    np.testing.assert_array_equal(band_cholesky_solve(DTBSV, lu._c, lu._c, b),
-                                  lapack.dpbtrs(lu._c, b, lower=1)[0])
+    # LAPACK dpbtrs (lower, transposed) is reference LAPACK's two dtbsv calls in OpenBLAS, but
+    # another LAPACK (Accelerate, MKL) may sweep in its own order: equal to round-off, each
+    # entry a sum of <= bw + 1 terms per sweep with a factor of condition ~3, so a few
+    # (bw + 1) eps of the solution's size (a wrong sweep errs by O(1))
+    dpbtrs = lapack.dpbtrs(lu._c, b, lower=1)[0]
+    np.testing.assert_allclose(band_cholesky_solve(DTBSV, lu._c, lu._c, b), dpbtrs, rtol=0,
+                               atol=8 * (bw + 1) * np.finfo(float).eps * np.abs(dpbtrs).max())
     # and it solves: K x = b to round-off (the factor's condition number is ~3 here)
     x = band_cholesky_solve(DTBSV, lu._c, lu._cu, b)
     assert np.abs(lu.solve(b) - x).max() <= 1e-12 * np.abs(x).max()

@@ -243,4 +243,8 @@ def test_many_rhs_band_pass_and_compiled_csr_product_match_the_library_ones():
     assert np.array_equal(slv.SPDSolver(split, orders=(lu.order,))._c, lu._c)
     for A in (model.KG_ip, model.KG_ap):
         x = rng.standard_normal(A.shape[0])
-        assert np.array_equal(csr_matvec(A.indptr, A.indices, A.data, x), A @ x)
+        # SciPy's C++ loop may fuse multiply-adds (FMA, e.g. on arm64) where numba does not:
+        # equal within the rounding bound of a k-term dot product, k eps (|A| |x|) per row
+        k = np.diff(A.indptr).max()
+        bound = k * np.finfo(float).eps * (abs(A) @ np.abs(x))
+        assert np.all(np.abs(csr_matvec(A.indptr, A.indices, A.data, x) - A @ x) <= bound)
