@@ -150,6 +150,13 @@ MIN_THICKNESS = ROWS_MIN * min(f.h_cut for f in FIDELITIES.values())
 #: range of the position encoders (m): far beyond the workspace
 ENCODER_RANGE = 0.1
 
+#: largest ``reset_noise_scale``, m: the edge starts 1 mm above the tissue, so with at most
+#: 0.5 mm of noise it starts 0.5-1.5 mm above (never in it)
+MAX_RESET_NOISE = 0.5e-3
+
+#: the scene's cameras (assets/bladecut.xml), by name
+CAMERAS = ("section", "oblique")
+
 _WEIGHTS = ("progress_weight", "chip_weight", "bone_force_weight", "time_weight",
             "ctrl_cost_weight")
 
@@ -243,15 +250,28 @@ class BladeCutEnv(gym.Env, EzPickle):
     model_cache_size : coupled models (MuJoCo scene + FE model with its factorizations) kept
         for reuse, keyed by the tissue configuration, integer >= 1; default 4. A reset with a
         configuration seen before (e.g. parameters fixed by ``options``) skips the build.
-    render_mode : None, "rgb_array" or "human" (a pygame window; without a display it draws
-        into SDL's dummy video driver).
+    reset_noise_scale : half-width, m, of a uniform random offset of the blade's starting
+        height (1 mm above the tissue) at every reset, in [0, ``MAX_RESET_NOISE`` = 0.5e-3];
+        default 0 (no offset: the same start as without it, and no extra random draw). As in
+        Gymnasium's MuJoCo v5 environments, drawn from ``self.np_random`` after the episode's
+        parameters; each distinct start builds its coupled model anew (20-50 ms).
+    render_mode : None, "rgb_array", "depth_array" or "human" (a pygame window; without a
+        display it draws into SDL's dummy video driver). "depth_array": an (height, width)
+        float32 depth image of the MuJoCo scene alone, m from the camera (the FE section has
+        no depth).
     width, height : frame size in pixels (integers >= 64): the left half is the MuJoCo view
-        from ``camera``, the right half the FE cross-section coloured by Tresca stress.
+        from the camera, the right half the FE cross-section coloured by Tresca stress.
         Defaults 960 x 480.
-    camera : MuJoCo camera of the left panel: "oblique" (default) or "section".
+    camera_name : MuJoCo camera of the left panel, one of :data:`CAMERAS`: "oblique" (the
+        default when neither ``camera_name`` nor ``camera_id`` is given) or "section".
+    camera_id : the same by index into :data:`CAMERAS`, or -1 for MuJoCo's free camera (set by
+        ``default_camera_config``); give at most one of ``camera_name`` and ``camera_id``.
+    default_camera_config : attributes of the free camera (``mujoco.MjvCamera``: "distance",
+        "azimuth", "elevation", "lookat", ...), applied over MuJoCo's default free camera of
+        the scene; given alone, it selects the free camera (as in Gymnasium's v5 envs).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 100}
 
     def __init__(self, fidelity: str = "default", frame_skip: int = 10,
                  max_press_speed: float = 0.02, max_slice_speed: float = 0.05,
@@ -270,8 +290,10 @@ class BladeCutEnv(gym.Env, EzPickle):
                  bone_strength_range: tuple[float, float] = (100e6, 200e6),
                  edge_radius: float = CUTTING_BLADE.edge_radius,
                  force_history: int = 4, model_cache_size: int = 4,
+                 reset_noise_scale: float = 0.0,
                  render_mode: str | None = None, width: int = 960, height: int = 480,
-                 camera: str = "oblique"):
+                 camera_name: str | None = None, camera_id: int | None = None,
+                 default_camera_config: dict | None = None):
         args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         EzPickle.__init__(self, **args)
         if not isinstance(fidelity, str) or fidelity not in FIDELITIES:
@@ -305,9 +327,10 @@ class BladeCutEnv(gym.Env, EzPickle):
         self.render_mode = render_mode
         self.width = self._count("width", width, 64)
         self.height = self._count("height", height, 64)
-        if camera not in ("oblique", "section"):
-            raise ValueError(f"camera must be 'oblique' or 'section', got {camera!r}")
-        self.camera = camera
+        self.camera_id, self.default_camera_config = _camera(camera_name, camera_id,
+                                                             default_camera_config)
+        self.reset_noise_scale = _number("reset_noise_scale", reset_noise_scale, 0.0,
+                                         MAX_RESET_NOISE, low_open=False, high_open=False)
         # ranges; the thickness range is checked against the scene (blade height) below
         h_min = MIN_THICKNESS
         th = _range("thickness_range", thickness_range, h_min, np.inf, True)
@@ -417,7 +440,11 @@ class BladeCutEnv(gym.Env, EzPickle):
                 p[k] = _number(k, v, low, high, low_open=not low_closed,
                                high_open=not high_closed)
         self._params = {k: float(v) for k, v in p.items()}  # (floats: copied into info)
-        self._coupled = self._coupled_for(self._tissue_config(p), self.frame_skip)
+        cfg = self._tissue_config(p)
+        if self.reset_noise_scale > 0.0:  # (no draw at 0: the default's stream is unchanged)
+            s = self.reset_noise_scale
+            cfg = replace(cfg, initial_pose=(cfg.y_cut, -1e-3 + self.np_random.uniform(-s, s)))
+        self._coupled = self._coupled_for(cfg, self.frame_skip)
         self._start_episode(self._coupled.reset())
         if self.render_mode == "human":
             self.render()
@@ -566,22 +593,28 @@ class BladeCutEnv(gym.Env, EzPickle):
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        """rgb_array: an (height, width, 3) uint8 frame; human: shows it (returns None)."""
+        """rgb_array: an (height, width, 3) uint8 frame; depth_array: an (height, width)
+        float32 depth image of the MuJoCo scene, m; human: shows the rgb frame (returns None)."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode="
-                            "'rgb_array' or 'human' to the constructor")
+                            "'rgb_array', 'depth_array' or 'human' to the constructor")
             return None
+        if self.render_mode == "depth_array":
+            return self._scene_image()
         frame = np.concatenate([self._scene_image(), self._section_image()], axis=1)
         if self.render_mode == "rgb_array":
             return frame
         self._show(frame)
         return None
 
-    def _scene_image(self) -> NDArray[np.uint8]:
+    def _scene_image(self) -> NDArray[np.uint8] | NDArray[np.float32]:
+        """The MuJoCo panel: (height, width // 2, 3) uint8, or for depth_array the
+        (height, width) float32 depth, m."""
         import mujoco
 
         model = self._coupled.scene.model
-        w = self.width // 2
+        depth = self.render_mode == "depth_array"
+        w = self.width if depth else self.width // 2
         if self._renderer is None or self._renderer_model is not model:
             if self._renderer is not None:
                 self._renderer.close()
@@ -589,8 +622,19 @@ class BladeCutEnv(gym.Env, EzPickle):
             model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), w)
             model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
             self._renderer = mujoco.Renderer(model, self.height, w)
+            if depth:
+                self._renderer.enable_depth_rendering()
             self._renderer_model = model
-        self._renderer.update_scene(self._coupled.scene.data, camera=self.camera)
+            self._camera = self.camera_id
+            if self.camera_id == -1:  # the free camera of this scene, then the user's settings
+                self._camera = mujoco.MjvCamera()
+                mujoco.mjv_defaultFreeCamera(model, self._camera)
+                for key, value in self.default_camera_config.items():
+                    if isinstance(value, (list, tuple, np.ndarray)):
+                        getattr(self._camera, key)[:] = value
+                    else:
+                        setattr(self._camera, key, value)
+        self._renderer.update_scene(self._coupled.scene.data, camera=self._camera)
         return self._renderer.render().copy()
 
     def _section_image(self) -> NDArray[np.uint8]:
@@ -626,6 +670,40 @@ class BladeCutEnv(gym.Env, EzPickle):
             pygame.display.quit()
             self._window = None
         self._section = None
+
+
+def _camera(camera_name: str | None, camera_id: int | None,
+            default_camera_config: dict | None) -> tuple[int, dict]:
+    """The panel's camera as Gymnasium's MuJoCo v5 environments take it: (index into
+    :data:`CAMERAS` or -1 for the free camera, the free camera's settings)."""
+    import mujoco
+
+    if camera_name is not None and camera_id is not None:
+        raise ValueError(f"give at most one of camera_name and camera_id, got {camera_name!r} "
+                         f"and {camera_id!r}")
+    config = {} if default_camera_config is None else default_camera_config
+    if not isinstance(config, dict):
+        raise ValueError(f"default_camera_config must be a dict of mujoco.MjvCamera "
+                         f"attributes, got {default_camera_config!r}")
+    allowed = [k for k in dir(mujoco.MjvCamera) if not k.startswith("_")]
+    unknown = sorted(set(config) - set(allowed))
+    if unknown:
+        raise ValueError(f"default_camera_config has unknown keys {unknown}; allowed: "
+                         f"{allowed}")
+    if camera_name is not None:
+        if camera_name not in CAMERAS:
+            raise ValueError(f"camera_name must be one of {list(CAMERAS)}, got {camera_name!r}")
+        camera_id = CAMERAS.index(camera_name)
+    elif camera_id is None:
+        camera_id = -1 if default_camera_config is not None else CAMERAS.index("oblique")
+    if (isinstance(camera_id, bool) or not isinstance(camera_id, (int, np.integer))
+            or not -1 <= camera_id < len(CAMERAS)):
+        raise ValueError(f"camera_id must be an integer in [-1, {len(CAMERAS) - 1}] (-1: the "
+                         f"free camera), got {camera_id!r}")
+    if default_camera_config is not None and camera_id != -1:
+        raise ValueError(f"default_camera_config sets the free camera (camera_id=-1), but "
+                         f"camera {CAMERAS[camera_id]!r} was chosen")
+    return int(camera_id), dict(config)
 
 
 def _has_display() -> bool:

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import envs
 from envs.baselines import (ForceThresholdPolicy, OraclePolicy, PlungePolicy, SlopePolicy,
                             TwoPhasePolicy)
-from envs.bladecut_v0 import END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv
+from envs.bladecut_v0 import CAMERAS, END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv
 from envs.tissue import ContactConvergenceError
 
 #: every randomized parameter fixed (evaluation setting), thickness 4 mm
@@ -262,7 +262,6 @@ def test_reward_terms_sum_to_the_reward():
     (dict(model_cache_size=0), "model_cache_size"),
     (dict(render_mode="video"), "render_mode"),
     (dict(width=10), "width"),
-    (dict(camera="top"), "camera"),
     (dict(frame_skip=True), "frame_skip"),  # a bool is not a count (True would be 1)
     (dict(frame_skip=2.0), "frame_skip"),
     (dict(terminate_on="no"), "terminate_on"),
@@ -276,6 +275,15 @@ def test_reward_terms_sum_to_the_reward():
     (dict(mu_range=(0.2, 1e6)), "mu_range"),
     (dict(force_noise_range=(0.01, 1.5)), "force_noise_range"),
     (dict(bone_strength_range=(100e6, 600e6)), "bone_strength_range"),
+    (dict(camera_name="top"), "camera_name"),
+    (dict(camera_id=2), "camera_id"),
+    (dict(camera_id=-2), "camera_id"),
+    (dict(camera_name="section", camera_id=0), "camera_name and camera_id"),
+    (dict(default_camera_config={"zoom": 2.0}), "default_camera_config"),
+    (dict(default_camera_config={"distance": 0.1}, camera_name="section"),
+     "default_camera_config"),
+    (dict(reset_noise_scale=-1e-4), "reset_noise_scale"),
+    (dict(reset_noise_scale=1e-3), "reset_noise_scale"),  # > 0.5 mm: could start in the tissue
 ])
 def test_bad_constructor_arguments_name_the_argument(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -612,6 +620,82 @@ def test_rgb_array_frame_shows_the_scene_and_the_stressed_section():
         return int(np.sum((g > 60) & (b > 60) & (r < 110)))
     assert stressed(f1) > stressed(f0) + 50
     env.close()
+
+
+def test_v5_camera_keywords_choose_the_panel_camera():
+    """Gymnasium MuJoCo v5's camera_name / camera_id / default_camera_config: the scene's
+    cameras by name or index (CAMERAS is the MJCF order), -1 the free camera."""
+    frames = {}
+    for key, kw in {"default": {}, "oblique": dict(camera_name="oblique"),
+                    "id1": dict(camera_id=1), "section": dict(camera_name="section"),
+                    "id0": dict(camera_id=0), "free": dict(camera_id=-1),
+                    "far": dict(default_camera_config={"distance": 0.5, "elevation": -20.0})
+                    }.items():
+        env = BladeCutEnv(fidelity="fast", render_mode="rgb_array", width=160, height=96, **kw)
+        env.reset(seed=0, options=FIXED)
+        frames[key] = env.render()[:, :80]
+        if key == "default":
+            model = env.unwrapped._coupled.scene.model
+            assert [model.camera(i).name for i in range(model.ncam)] == list(CAMERAS)
+        env.close()
+    np.testing.assert_array_equal(frames["default"], frames["oblique"])
+    np.testing.assert_array_equal(frames["oblique"], frames["id1"])
+    np.testing.assert_array_equal(frames["section"], frames["id0"])
+    # each other camera sees another picture (more than 10% of the pixels differ)
+    views = [frames[k] for k in ("oblique", "section", "free", "far")]
+    for i in range(len(views)):
+        for j in range(i):
+            assert np.mean(views[i] != views[j]) > 0.1, (i, j)
+
+
+def test_depth_array_is_the_scene_depth_in_metres():
+    env = BladeCutEnv(fidelity="fast", render_mode="depth_array", width=160, height=96,
+                      camera_name="section")
+    env.reset(seed=0, options=FIXED)
+    d0 = env.render()
+    assert d0.shape == (96, 160) and d0.dtype == np.float32
+    # the section camera stands 0.12 m from the blade, 0.09 m from the 60 mm block's end face:
+    # the nearest surfaces lie 0.05-0.12 m away and fill much of the view; the background is
+    # the far clipping plane (zfar x the scene's extent, metres away)
+    assert np.all(np.isfinite(d0)) and 0.05 < d0.min() < 0.12
+    assert 0.2 < np.mean(d0 < 0.3) < 1.0 and d0.max() > 1.0
+    for _ in range(20):  # the blade 2 mm down
+        env.step(np.array([1.0, 0.0]))
+    assert np.mean(env.render() != d0) > 0.001
+    env.close()
+
+
+def test_reset_noise_scale_offsets_the_start_height_only():
+    """Default 0: no offset and no extra draw (the episode parameters of a seed unchanged);
+    > 0: the edge starts 1 mm +- the scale above the tissue, varying with the seed."""
+    quiet = BladeCutEnv(fidelity="fast")
+    noisy = BladeCutEnv(fidelity="fast", reset_noise_scale=0.4e-3)
+    starts = []
+    for seed in range(6):
+        quiet.reset(seed=seed)
+        noisy.reset(seed=seed)
+        assert noisy.episode_parameters == quiet.episode_parameters
+        assert quiet.blade_depth == pytest.approx(-1e-3, abs=1e-12)
+        starts.append(noisy.blade_depth)
+    starts = np.array(starts)
+    assert np.all(np.abs(starts + 1e-3) <= 0.4e-3 + 1e-12)
+    assert np.ptp(starts) > 0.1e-3  # six uniform draws over 0.8 mm: not all within 0.1 mm
+
+
+def test_record_video_wrapper_writes_an_mp4(tmp_path):
+    """gymnasium.wrappers.RecordVideo with the [video] extra (MoviePy) installed."""
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gym.make("BladeCut-v0", fidelity="fast", render_mode="rgb_array",
+                               width=160, height=96, max_episode_steps=4),
+                      str(tmp_path), episode_trigger=lambda i: True, disable_logger=True)
+    env.reset(seed=0)
+    for _ in range(4):
+        env.step(np.array([1.0, 0.0]))
+    env.close()
+    (video,) = tmp_path.glob("*.mp4")
+    assert video.stat().st_size > 1000  # an MP4 container with 5 encoded frames
 
 
 def test_human_mode_draws_into_a_window():

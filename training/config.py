@@ -79,7 +79,8 @@ _TOP = ("env_kwargs", "max_episode_steps", "n_envs", "vec_env", "normalize", "al
         "policy_kwargs", "n_timesteps", "seeds", "validation", "checkpoint_freq", "test",
         "torch_threads", *PPO_DEFAULTS)
 #: environment constructor arguments that are the evaluator's business, not the config's
-_RENDER_ARGS = ("render_mode", "width", "height", "camera")
+_RENDER_ARGS = ("render_mode", "width", "height", "camera_name", "camera_id",
+                "default_camera_config")
 
 
 @dataclass(frozen=True)
