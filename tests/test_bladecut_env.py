@@ -689,12 +689,13 @@ def test_record_video_wrapper_writes_an_mp4(tmp_path):
 
     env = RecordVideo(gym.make("BladeCut-v0", fidelity="fast", render_mode="rgb_array",
                                width=160, height=96, max_episode_steps=4),
-                      str(tmp_path), episode_trigger=lambda i: True, disable_logger=True)
+                      str(tmp_path / "video"), episode_trigger=lambda i: True,
+                      disable_logger=True)
     env.reset(seed=0)
     for _ in range(4):
         env.step(np.array([1.0, 0.0]))
     env.close()
-    (video,) = tmp_path.glob("*.mp4")
+    (video,) = (tmp_path / "video").glob("*.mp4")
     assert video.stat().st_size > 1000  # an MP4 container with 5 encoded frames
 
 
