@@ -13,8 +13,12 @@ from analytics import fit_cli, stage1_cli
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m analytics", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(
+        prog="python -m analytics",
+        description="BladeCut Stage I analytics: the viscoelastic half-space under a blade-edge "
+                    "load (Tresca maps, summary) and Prony-series fits of relaxation data. "
+                    "'python -m analytics COMMAND --help' describes each command.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     fit_cli.register(sub)
     stage1_cli.register(sub)
     args = parser.parse_args(argv)

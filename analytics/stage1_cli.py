@@ -8,7 +8,7 @@ Usage::
 
     python -m analytics stage1 --out DIR [--angles 0 10 30 60 85] [--a 0.1] [--b 0.001]
         [--P0 1000] [--f 0.5] [--times T ...] [--material chicken_ligament_n2] [--tau-c PA]
-        [--nx 121] [--nz 60] [--nt 201] [--xz-depth M] [--yz-depth M]
+        [--nx 121] [--nz 60] [--nt 201] [--xz-depth M] [--yz-depth M] [--no-progress-bar]
 
 The blade edge loads the rectangle |x| <= a, |y| <= b with the raised-cosine history
 P(t) = P0 (1 - cos(2 pi f t)) (Pa), split by the slicing angle alpha into a normal pressure
@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from analytics.argtypes import progress
 from analytics.damage import first_exceedance, plane_maximum
 from analytics.halfspace import (
     all_displacement_parts,
@@ -104,6 +105,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "decays over a few b, so the source's depth a leaves it unresolved)")
     parser.add_argument("--yz-depth", type=float, default=None, dest="yz_depth",
                         help="depth and half-width of the O-yz maps, m (default 3 b)")
+    parser.add_argument("--no-progress-bar", action="store_true", dest="no_progress_bar",
+                        help="no progress bar (none either when stderr is not a terminal)")
     parser.set_defaults(func=run)
 
 
@@ -179,8 +182,13 @@ def run(args: argparse.Namespace) -> int:
     damage: list[dict[str, Any]] = []
     files: list[Path] = []
     args.out.mkdir(parents=True, exist_ok=True)
+    # per plane: its spatial parts, each angle's maps, each time's stress and displacement
+    # figures; then the surface figures
+    bar = progress(total=len(planes) * (1 + len(angles) + 2 * len(times)) + 1,
+                   desc="Stage I", unit="step", enabled=not args.no_progress_bar)
     for grid in planes:
         parts = all_stress_parts(grid.points, a, b)
+        bar.update()
         coords = np.stack(np.meshgrid(grid.h, grid.z), axis=-1)  # (n_z, n_h, 2): (h, z)
         # The plane's surface line z = 0, where the dent is (displacements are finite there).
         surface = grid.points[0] * np.array([1.0, 1.0, 0.0])
@@ -210,6 +218,7 @@ def run(args: argparse.Namespace) -> int:
                 damage.append({"plane": grid.name, "angle_deg": deg, "tau_c_Pa": tau_c,
                                "initiation_time_s": hit.time, "h_m": where[0], "z_m": where[1],
                                "max_tresca_Pa": hit.max_tau, "max_time_s": hit.max_time})
+            bar.update()
         largest = max(angles, key=abs)
         s1, s2 = _per_angle(parts, largest)
         for k, n in enumerate(t_index):
@@ -223,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
                 suptitle=f"Stress components, plane O-{grid.name}, alpha = {largest:g} deg, "
                          f"t = {t_hist[n]:.3g} s")
             files.append(save_figure(fig, args.out / f"stress_components_{grid.name}_t{tag}.png"))
+            bar.update()
         u1, u2 = _per_angle(all_displacement_parts(grid.points, a, b), largest)
         for n in t_index:
             tag = _time_tag(float(t_hist[n]))
@@ -231,8 +241,11 @@ def run(args: argparse.Namespace) -> int:
                 suptitle=f"Displacement, plane O-{grid.name}, alpha = {largest:g} deg, "
                          f"t = {t_hist[n]:.3g} s")
             files.append(save_figure(fig, args.out / f"displacement_{grid.name}_t{tag}.png"))
+            bar.update()
     files += _surface_figures(args.out, planes, a, b, angles, material, t_hist, load, creep,
                               np.union1d(times, quarters))
+    bar.update()
+    bar.close()
 
     summary = {
         "units": {"length": "m", "time": "s", "stress": "Pa", "angle": "deg", "displacement": "m"},

@@ -257,6 +257,8 @@ def evaluate(env, policy, episodes: int = 20, seed: int = 0) -> dict[str, float]
     episodes that touched and that chipped the bone, the mean cut fraction (cut depth / tissue
     thickness), the success rate (``info["is_success"]`` at the end) and the mean episode
     length in steps."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     stats = {"return": 0.0, "bone_touched": 0.0, "bone_chipped": 0.0, "cut_fraction": 0.0,
              "success": 0.0, "steps": 0.0}
     for ep in range(episodes):
@@ -283,12 +285,22 @@ def main(argv: list[str] | None = None) -> int:
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers BladeCut-v0)
+    from analytics.argtypes import integer
+    from envs.tissue.presets import FIDELITIES
 
-    ap = argparse.ArgumentParser(description="Evaluate the scripted BladeCut-v0 baselines")
-    ap.add_argument("--fidelity", default="fast")
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--terminate-on", choices=("chip", "touch", "none"), default="chip")
+    ap = argparse.ArgumentParser(prog="python -m envs.baselines",
+                                 description="Evaluate the scripted BladeCut-v0 baselines: a "
+                                             "table of mean return, touch and chip rates, cut "
+                                             "fraction, success rate and episode length.")
+    ap.add_argument("--fidelity", default="fast", choices=sorted(FIDELITIES),
+                    help="cutting-model preset (default %(default)s)")
+    ap.add_argument("--episodes", type=integer(1), default=20,
+                    help="episodes per baseline, >= 1 (default %(default)s)")
+    ap.add_argument("--seed", type=integer(0), default=0,
+                    help="seed of the first episode; episode i uses seed + i (default "
+                         "%(default)s)")
+    ap.add_argument("--terminate-on", choices=("chip", "touch", "none"), default="chip",
+                    help="the bone event that ends an episode (default %(default)s)")
     a = ap.parse_args(argv)
     end = None if a.terminate_on == "none" else a.terminate_on
     print(f"# BladeCut-v0 {a.fidelity}, {a.episodes} episodes (seeds {a.seed}...), "

@@ -11,13 +11,17 @@ no display).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import gymnasium as gym
 from PIL import Image
 
 import envs  # noqa: F401  (registers BladeCut-v0)
+from analytics.argtypes import integer, number
 from envs.baselines import BASELINES
+from envs.bladecut_v0 import MIN_THICKNESS
+from envs.tissue.presets import FIDELITIES
 
 
 def record(out: str | Path, policy: str = "oracle", fidelity: str = "fast",
@@ -56,21 +60,34 @@ def record(out: str | Path, policy: str = "oracle", fidelity: str = "fast",
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """Command line (``python -m envs.record_episode --help``); exit status 2 on bad input."""
+    ap = argparse.ArgumentParser(prog="python -m envs.record_episode",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/episode.gif", help="GIF path (default %(default)s)")
-    ap.add_argument("--policy", default="oracle", choices=sorted(BASELINES))
-    ap.add_argument("--fidelity", default="fast",
-                    help="cutting-model preset: fast, default or accurate (default %(default)s)")
-    ap.add_argument("--thickness", type=float, default=5e-3,
-                    help="tissue thickness, m (default %(default)s; 0 = drawn at random)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--every", type=int, default=2, help="keep every N-th step (default 2)")
-    ap.add_argument("--max-frames", type=int, default=80)
-    ap.add_argument("--width", type=int, default=960)
-    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--policy", default="oracle", choices=sorted(BASELINES),
+                    help="scripted baseline that drives the blade (default %(default)s)")
+    ap.add_argument("--fidelity", default="fast", choices=sorted(FIDELITIES),
+                    help="cutting-model preset (default %(default)s)")
+    ap.add_argument("--thickness", type=number(0.0), default=5e-3,
+                    help=f"tissue thickness, m: 0 (drawn at random) or from {MIN_THICKNESS:g} "
+                         f"to the blade height, 0.02 (default %(default)s)")
+    ap.add_argument("--seed", type=integer(0), default=0,
+                    help="reset seed: the randomized parameters (default %(default)s)")
+    ap.add_argument("--every", type=integer(1), default=2,
+                    help="keep every N-th step as a frame (default %(default)s)")
+    ap.add_argument("--max-frames", type=integer(1), default=80,
+                    help="stop after this many frames (default %(default)s)")
+    ap.add_argument("--width", type=integer(64), default=960,
+                    help="frame width in pixels, >= 64 (default %(default)s)")
+    ap.add_argument("--height", type=integer(64), default=480,
+                    help="frame height in pixels, >= 64 (default %(default)s)")
     a = ap.parse_args(argv)
-    path = record(a.out, a.policy, a.fidelity, a.thickness or None, a.seed, a.every,
-                  a.max_frames, a.width, a.height)
+    try:
+        path = record(a.out, a.policy, a.fidelity, a.thickness or None, a.seed, a.every,
+                      a.max_frames, a.width, a.height)
+    except ValueError as e:  # the environment's own checks (a tissue deeper than the blade)
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(f"wrote {path}")
     return 0
 

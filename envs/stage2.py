@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analytics.argtypes import number
 from envs.tissue import TissueModel
 from envs.tissue.plot import plot_state
 from envs.tissue.presets import FIDELITIES, cutting_config
@@ -138,19 +139,22 @@ def _plot(runs: dict, tt: float, path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("out/stage2"))
-    ap.add_argument("--fidelity", default="default", choices=sorted(FIDELITIES))
-    ap.add_argument("--angles", type=float, nargs="+", default=[0.0, 30.0, 60.0])
-    ap.add_argument("--past-bone", type=float, default=20e-6,
-                    help="how far the edge is driven into the bone, m (default 20 um)")
+def main(argv: list[str] | None = None) -> int:
+    """Command line (``python -m envs.stage2 --help``); exit status 2 on bad input."""
+    ap = argparse.ArgumentParser(prog="python -m envs.stage2",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("out/stage2"),
+                    help="output folder: forces.png, summary.json, summary.md (default "
+                         "%(default)s)")
+    ap.add_argument("--fidelity", default="default", choices=sorted(FIDELITIES),
+                    help="cutting-model preset (default %(default)s)")
+    ap.add_argument("--angles", type=number(0.0, 90.0, high_open=True), nargs="+",
+                    default=[0.0, 30.0, 60.0],
+                    help="slicing angles, deg, in [0, 90) (default 0 30 60)")
+    ap.add_argument("--past-bone", type=number(0.0, 1e-3, low_open=True), default=20e-6,
+                    help="how far the edge is driven into the bone, m, in (0, 1e-3] (default "
+                         "20 um)")
     args = ap.parse_args(argv)
-    for a in args.angles:
-        if not (math.isfinite(a) and 0.0 <= a < 90.0):
-            raise ValueError(f"--angles must lie in [0, 90) deg, got {a!r}")
-    if not (math.isfinite(args.past_bone) and 0.0 < args.past_bone <= 1e-3):
-        raise ValueError(f"--past-bone must lie in (0, 1e-3] m, got {args.past_bone!r}")
     args.out.mkdir(parents=True, exist_ok=True)
     runs, summary = {}, {}
     for a in args.angles:

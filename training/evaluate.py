@@ -32,12 +32,13 @@ import multiprocessing
 import sys
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from analytics.argtypes import integer, progress
 from envs.baselines import BASELINES
 from training.config import RunConfig, load_config
 from training.rollout import (Controller, EpisodeRecord, PolicySpec, controller_for, make_env,
@@ -97,25 +98,36 @@ def _init_worker(threads: int) -> None:
 
 def run_controllers(config: RunConfig, controllers: dict[str, PolicySpec | str],
                     scenarios: list[Scenario], workers: int = 1,
-                    fidelity: str | None = None) -> dict[str, list[EpisodeRecord]]:
+                    fidelity: str | None = None,
+                    progress_bar: bool = False) -> dict[str, list[EpisodeRecord]]:
     """One episode per scenario for each controller (label -> a baseline's name or a policy's
     :data:`PolicySpec`), in ``workers`` processes (1: in this process, which then runs torch
-    with the config's ``torch_threads``), in the config's environment at the preset ``fidelity`` (None: the config's). Returns label -> the records
-    in scenario order."""
+    with the config's ``torch_threads``), in the config's environment at the preset
+    ``fidelity`` (None: the config's), with a progress bar of the episodes on a terminal if
+    ``progress_bar``. Returns label -> the records in scenario order."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     chunk = max(1, math.ceil(len(scenarios) / (2 * workers)))
     tasks = [(label, spec, scenarios[i:i + chunk]) for label, spec in controllers.items()
              for i in range(0, len(scenarios), chunk)]
-    if workers == 1:
-        _init_worker(config.torch_threads)  # as in the workers (more threads only contend)
-        results = [_run_chunk(config, fidelity, *t) for t in tasks]
-    else:
-        ctx = multiprocessing.get_context("forkserver")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(config.torch_threads,)) as pool:
-            futures = [pool.submit(_run_chunk, config, fidelity, *t) for t in tasks]
-            results = [f.result() for f in futures]
+    bar = progress(total=len(scenarios) * len(controllers), unit="episode",
+                   desc=f"test episodes at {fidelity or config.env_kwargs['fidelity']}",
+                   enabled=progress_bar)
+    with bar:
+        if workers == 1:
+            _init_worker(config.torch_threads)  # as in the workers (more threads only contend)
+            results = []
+            for t in tasks:
+                results.append(_run_chunk(config, fidelity, *t))
+                bar.update(len(results[-1]))
+        else:
+            ctx = multiprocessing.get_context("forkserver")
+            with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                                     initargs=(config.torch_threads,)) as pool:
+                futures = [pool.submit(_run_chunk, config, fidelity, *t) for t in tasks]
+                for f in as_completed(futures):
+                    bar.update(len(f.result()))
+                results = [f.result() for f in futures]
     out: dict[str, list[EpisodeRecord]] = {label: [] for label in controllers}
     for (label, _, _), recs in zip(tasks, results):
         out[label].extend(recs)
@@ -201,13 +213,13 @@ def _label(algo: str, seed: int, n_seeds: int) -> str:
 
 
 def _at_fidelity(config: RunConfig, fidelity: str, labels: dict[str, PolicySpec],
-                 scenarios: list[Scenario], workers: int
+                 scenarios: list[Scenario], workers: int, progress_bar: bool = False
                  ) -> tuple[dict[str, list[EpisodeRecord]], dict[str, Any]]:
     """Every controller on the scenarios at one preset: the records (label -> list) and the
     report's section (metrics per controller, the policy over seeds, the goal, wall time)."""
     t0 = time.perf_counter()
     records = run_controllers(config, {**labels, **{b: b for b in BASELINES}}, scenarios,
-                              workers, fidelity)
+                              workers, fidelity, progress_bar)
     wall = time.perf_counter() - t0
     metrics = {label: controller_metrics(recs) for label, recs in records.items()}
     agg = seed_aggregate([records[k] for k in labels]) if len(labels) > 1 else None
@@ -227,11 +239,12 @@ def _at_fidelity(config: RunConfig, fidelity: str, labels: dict[str, PolicySpec]
 
 def evaluate(config: RunConfig, policies: dict[int, PolicySpec], out_dir: str | Path, *,
              n_scenarios: int | None = None, workers: int | None = None,
-             run_dir: Path | None = None) -> dict[str, Path]:
+             run_dir: Path | None = None, progress_bar: bool = False) -> dict[str, Path]:
     """Evaluate the policies (seed -> spec) and every baseline on the test set (size
     ``n_scenarios``, default the config's) at every preset of ``config.test_fidelities`` and
-    write the report into ``out_dir`` (learning curves from ``run_dir`` if given). Returns
-    name -> path of the report's files."""
+    write the report into ``out_dir`` (learning curves from ``run_dir`` if given; a progress
+    bar of the episodes on a terminal if ``progress_bar``). Returns name -> path of the
+    report's files."""
     from training import report
 
     n = config.test_scenarios if n_scenarios is None else n_scenarios
@@ -241,7 +254,7 @@ def evaluate(config: RunConfig, policies: dict[int, PolicySpec], out_dir: str | 
     records, sections = {}, {}
     for fidelity in config.test_fidelities:
         records[fidelity], sections[fidelity] = _at_fidelity(config, fidelity, labels,
-                                                             scenarios, workers)
+                                                             scenarios, workers, progress_bar)
     met = {f: sec["goal"]["met"] for f, sec in sections.items()}
     result = {
         "config": config.to_yaml_dict(), "run": str(run_dir) if run_dir else None,
@@ -278,7 +291,7 @@ def _find_config(model: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (``python -m training.evaluate --help``)."""
-    ap = argparse.ArgumentParser(description="Evaluate trained policies and the scripted "
+    ap = argparse.ArgumentParser(prog="python -m training.evaluate", description="Evaluate trained policies and the scripted "
                                              "baselines on the BladeCut-v0 test set, at the "
                                              "training preset and at the config's other "
                                              "test.fidelities")
@@ -291,9 +304,14 @@ def main(argv: list[str] | None = None) -> int:
                                      "folder's config.yaml above the model)")
     ap.add_argument("--which", choices=("best", "final"), default="best",
                     help="with --run: the validation set's best model (default) or the final")
-    ap.add_argument("--scenarios", type=int, help="test scenarios (default: the config's)")
-    ap.add_argument("--workers", type=int, help="processes (default: the config's)")
+    ap.add_argument("--scenarios", type=integer(1),
+                    help="test scenarios, >= 1 (default: the config's test.scenarios)")
+    ap.add_argument("--workers", type=integer(1),
+                    help="processes, >= 1 (default: the config's test.workers)")
     ap.add_argument("--out", help="report folder (default: <run>/report, <model dir>/report)")
+    ap.add_argument("--no-progress-bar", action="store_true",
+                    help="no progress bar of the episodes (none either when stderr is not a "
+                         "terminal)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
@@ -316,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
             policies = {config.seeds[0]: (model, vn)}
             out = Path(a.out) if a.out else model.parent / "report"
         paths = evaluate(config, policies, out, n_scenarios=a.scenarios, workers=a.workers,
-                         run_dir=run_dir)
+                         run_dir=run_dir, progress_bar=not a.no_progress_bar)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

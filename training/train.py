@@ -59,6 +59,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback,
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
+from analytics.argtypes import integer
 from training.config import RunConfig, load_config, save_config
 from training.history import (RUN_STEPS, RunSteps, best_history_paths, cut_back,
                               monitor_time_offset)
@@ -444,15 +445,18 @@ def _resume_command(args: argparse.Namespace, run_dir: Path | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (``python -m training.train --help``)."""
-    ap = argparse.ArgumentParser(description="Train PPO or RecurrentPPO on BladeCut-v0 from a "
+    ap = argparse.ArgumentParser(prog="python -m training.train",
+                                 description="Train PPO or RecurrentPPO on BladeCut-v0 from a "
                                              "YAML config (docs/training.md)")
-    ap.add_argument("--config", required=True, help="training/configs/<name>.yaml")
+    ap.add_argument("--config", required=True,
+                    help="training configuration, e.g. training/configs/quick.yaml")
     ap.add_argument("--out", help="run folder (default out/runs/<config name>)")
     ap.add_argument("--resume", action="store_true",
                     help="continue the run folder from its latest checkpoints")
-    ap.add_argument("--timesteps", type=int,
-                    help="override n_timesteps (steps per seed), e.g. for a smoke test")
-    ap.add_argument("--no-progress-bar", action="store_true")
+    ap.add_argument("--timesteps", type=integer(1),
+                    help="override n_timesteps (steps per seed, >= 1), e.g. for a smoke test")
+    ap.add_argument("--no-progress-bar", action="store_true",
+                    help="no progress bar (stable-baselines3's, tqdm and rich) while training")
     a = ap.parse_args(argv)
     run_dir = None
     try:
