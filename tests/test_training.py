@@ -204,6 +204,24 @@ def test_statistics():
         stratified_bootstrap_ci(scores, "median")
 
 
+def test_bootstrap_agrees_with_scipy():
+    """The percentile bootstrap of the mean against scipy.stats.bootstrap (method
+    "percentile"), an independent implementation with its own resampling stream: the bounds
+    agree within Monte Carlo error. For the mean of 50 standard normal values (standard error
+    0.14) a 2.5 % quantile of 2000 resamples has a standard deviation of about 0.008; two
+    independent estimates differ by 0.012 (one sd), so 0.05 is 4 sd."""
+    from scipy.stats import bootstrap
+
+    x = np.random.default_rng(7).standard_normal(50)
+    ref = bootstrap((x,), np.mean, n_resamples=2000, method="percentile",
+                    rng=np.random.default_rng(1)).confidence_interval
+    lo, hi = bootstrap_ci(x)
+    assert lo == pytest.approx(ref.low, abs=0.05) and hi == pytest.approx(ref.high, abs=0.05)
+    # and both near the normal-theory interval mean -+ 1.96 s / sqrt(n) (0.28 wide each side)
+    half = 1.96 * x.std(ddof=1) / math.sqrt(x.size)
+    assert (lo, hi) == pytest.approx((x.mean() - half, x.mean() + half), abs=0.05)
+
+
 def test_wilson_interval():
     """The Wilson bounds are the two rates p with |k/n - p| = z sqrt(p (1 - p) / n)."""
     z = 1.959963984540054  # the 97.5 % normal quantile
