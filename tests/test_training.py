@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -204,6 +205,14 @@ def test_statistics():
         stratified_bootstrap_ci(scores, "median")
 
 
+def test_report_numbers_keep_small_values_visible():
+    from training.report import _number
+
+    assert [_number(x, 2) for x in (0.004, -0.003, 0.0, 0.006, 1.234)] == [
+        "0.004", "-0.003", "0.00", "0.01", "1.23"]
+    assert _number(4.2e-5, 3) == "4.2e-05" and _number(0.5, 0) == "0"
+
+
 def test_bootstrap_agrees_with_scipy():
     """The percentile bootstrap of the mean against scipy.stats.bootstrap (method
     "percentile"), an independent implementation with its own resampling stream: the bounds
@@ -369,8 +378,12 @@ def test_tiny_run_report(tiny_run):
     assert not np.allclose(work["fast"], work["default"], rtol=1e-3)
     html = (rep / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 6
-    # the page opens with the chart, before any text of the results
-    assert html.index("alt='tradeoff'") < html.index("alt='returns'") < html.index("<pre>")
+    # the page opens with the chart, before any text of the results; the results are prose,
+    # the only monospace blocks the configuration and versions, folded
+    assert html.index("alt='tradeoff'") < html.index("alt='returns'") < html.index("Results")
+    assert html.count("<details>") == 2 and html.count("<pre>") == 2
+    assert "<pre>" not in re.sub(r"<details>.*?</details>", "", html, flags=re.S)
+    assert "<h3>fidelity fast (training preset)</h3>" in html
     text = (rep / "summary.txt").read_text()
     assert "== fidelity fast (training preset) ==" in text
     assert "== fidelity default (sim-to-sim check) ==" in text

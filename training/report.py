@@ -4,10 +4,12 @@ figure embedded as a base64 PNG, ``metrics.json`` and a plain-text summary.
 The page opens with two charts of every controller at every evaluated fidelity: yield against
 chip rate (the trade-off; 95 % intervals on both axes) and the return. Then the results text
 and tables, and the figures of the training preset: the learning curve (training episode
-return and validation return against environment steps, per seed), yield and chip rate against
+return and validation return against environment steps, per seed, with the baselines' test-set
+returns as dashed lines), yield and chip rate against
 tissue thickness per controller, pressing force against blade depth of typical episodes with
 the bone depth marked, and a rendered frame of the cut (MuJoCo scene and the FE cross-section
-coloured by Tresca stress).
+coloured by Tresca stress). The resolved configuration and the library versions close the page,
+folded (``<details>``).
 
 ``records`` throughout: fidelity -> controller label -> the episodes in test-set order, the
 training preset first.
@@ -141,8 +143,15 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _fig_learning_curve(curves: dict[int, dict[str, list[float]]]) -> bytes:
+def _fig_learning_curve(curves: dict[int, dict[str, list[float]]],
+                        baselines: dict[str, float]) -> bytes:
+    """Training and validation returns per seed, with the scripted ``baselines``' mean test-set
+    returns (name -> return) as horizontal lines on both panels."""
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for name, ret in baselines.items():
+        for ax in (a, b):
+            ax.axhline(ret, color=_COLORS[name], ls="--", lw=1.0,
+                       label=f"{name} (test set)" if ax is a else None)
     for seed, c in curves.items():
         if "train_return" in c:
             r = np.asarray(c["train_return"])
@@ -158,8 +167,10 @@ def _fig_learning_curve(curves: dict[int, dict[str, list[float]]]) -> bytes:
           title="validation set (deterministic)")
     for ax in (a, b):
         ax.grid(alpha=0.3)
-        if ax.lines or ax.containers:
-            ax.legend(fontsize=8)
+    if a.lines:  # one legend for both panels (the baselines' lines are the same)
+        a.legend(fontsize=7, ncol=2)
+    if b.containers:
+        b.legend(handles=list(b.containers), fontsize=7)
     return _png(fig)
 
 
@@ -259,27 +270,36 @@ def _typical(scenarios: list[Scenario]) -> list[int]:
 
 
 def _fig_traces(records: dict[str, list[EpisodeRecord]], scenarios: list[Scenario]) -> bytes:
+    """One panel per controller (shared axes): the typical scenarios' pressing force against
+    depth, one colour per scenario with its bone depth dashed in the same colour. (Drawn in one
+    panel, the baselines' traces lie on top of one another until each stops.)"""
     labels = list(records)
     idx = _typical(scenarios)
-    fig, axes = plt.subplots(1, len(idx), figsize=(4.2 * len(idx), 3.8), squeeze=False)
-    for ax, i in zip(axes[0], idx):
-        for j, (label, recs) in enumerate(records.items()):
-            r, col = recs[i], _color(label, labels)
+    ncol = min(3, len(labels))
+    nrow = -(-len(labels) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), sharex=True,
+                             sharey=True, squeeze=False)
+    colours = plt.cm.viridis(np.linspace(0.0, 0.8, len(idx)))
+    for ax, label in zip(axes.flat, labels):
+        for i, col in zip(idx, colours):
+            r = records[label][i]
             k = int(np.argmax(r.depth)) + 1  # pressing up to the deepest point, then withdrawal
-            # the baselines press alike until they stop: earlier lines wider, all stay visible
-            lw = 1.2 + 1.0 * (len(labels) - 1 - j) if label in _COLORS else 1.2
-            ax.plot(r.depth[:k] * 1e3, r.force_z[:k], color=col, lw=lw, label=label,
-                    zorder=3 if label not in _COLORS else 2)
+            ax.plot(r.depth[:k] * 1e3, r.force_z[:k], color=col, lw=1.4,
+                    label=f"{scenarios[i].thickness * 1e3:.2f} mm")
             ax.plot(r.depth[k - 1:] * 1e3, r.force_z[k - 1:], color=col, lw=0.8, ls=":")
             hit = r.bone_force > 0
             if hit.any():
-                ax.plot(r.depth[hit] * 1e3, r.force_z[hit], "x", color=col, ms=8)
-        ax.axvline(scenarios[i].thickness * 1e3, color="k", ls="--", lw=1, label="bone")
-        ax.set(xlabel="blade depth (mm)",
-               title=f"scenario {i}: tissue {scenarios[i].thickness * 1e3:.2f} mm")
+                ax.plot(r.depth[hit] * 1e3, r.force_z[hit], "x", color=col, ms=7)
+            ax.axvline(scenarios[i].thickness * 1e3, color=col, ls="--", lw=1)
+        ax.set_title(label, color=_color(label, labels), fontsize=11)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("measured pressing force |F_z| (N)")
-    axes[0][0].legend(fontsize=8)
+    for ax in axes.flat[len(labels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("blade depth (mm)")
+    for row in axes:
+        row[0].set_ylabel("|F_z| (N)")
+    axes[0][0].legend(title="tissue (dashed: bone)", fontsize=7, title_fontsize=7)
     return _png(fig)
 
 
@@ -297,6 +317,14 @@ def _pct(x: float) -> str:
 def _pct1(x: float) -> str:
     """A chip rate to 0.1 %: the goal's 2 % and a 100-episode Wilson bound of 3.7 % need it."""
     return f"{100 * x:.1f}%"
+
+
+def _number(x: float, digits: int) -> str:
+    """``digits`` decimals, or two significant digits where that would show a nonzero value
+    as 0 (a peak bone force of 0.004 N reads 0.004, not 0.00)."""
+    if x != 0.0 and abs(x) < 0.5 * 10.0 ** -digits:
+        return f"{x:.2g}"
+    return f"{x:.{digits}f}"
 
 
 def _line(label: str, m: dict[str, Any]) -> str:
@@ -379,7 +407,7 @@ def _table(metrics: dict[str, dict[str, Any]], agg: dict[str, Any] | None, algo:
              scale: float = 1.0) -> str:
         if s is None:
             return "–"
-        f = _pct1 if pct else (lambda v: f"{scale * v:.{digits}f}")
+        f = _pct1 if pct else (lambda v: _number(scale * v, digits))
         return (f"{f(s['mean'])} <span class=ci>[{f(s['ci'][0])}, {f(s['ci'][1])}]</span>"
                 f"<br><span class=sd>sd {f(s['std'])}</span>")
 
@@ -399,7 +427,7 @@ def _table(metrics: dict[str, dict[str, Any]], agg: dict[str, Any] | None, algo:
     if agg:
         def a(m: str, pct: bool = False, digits: int = 3, scale: float = 1.0) -> str:
             v = agg[m]
-            f = _pct1 if pct else (lambda x: f"{scale * x:.{digits}f}")
+            f = _pct1 if pct else (lambda x: _number(scale * x, digits))
             return (f"{f(v['value'])} <span class=ci>[{f(v['ci'][0])}, {f(v['ci'][1])}]</span>"
                     f"<br><span class=sd>{v['aggregate']}</span>")
         rows.append(f"<tr class=agg><td>{html.escape(algo)}, {agg['seeds']} seeds</td>"
@@ -411,11 +439,25 @@ def _table(metrics: dict[str, dict[str, Any]], agg: dict[str, Any] | None, algo:
     return f"<table>{head}{''.join(rows)}</table>"
 
 
-_CSS = """body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}
-table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:4px 7px;
-text-align:right}td:first-child{text-align:left}.ci{color:#555;font-size:11px}.sd{color:#888;
-font-size:11px}tr.agg{background:#eef}img{max-width:100%}pre{background:#f6f6f6;padding:1em;
-white-space:pre-wrap;font-size:13px}figcaption{font-size:13px;color:#444;margin-bottom:1.5em}"""
+_CSS = """body{font-family:sans-serif;max-width:1150px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;font-size:13px;display:block;overflow-x:auto}td,th{border:1px
+solid #ccc;padding:4px 7px;text-align:right}td:first-child{text-align:left}.ci{color:#555;
+font-size:11px;white-space:nowrap}.sd{color:#888;font-size:11px}tr.agg{background:#eef}
+img{max-width:100%}pre{background:#f6f6f6;padding:1em;white-space:pre-wrap;font-size:13px}
+figcaption{font-size:13px;color:#444;margin-bottom:1.5em}summary{cursor:pointer;
+font-weight:bold;margin:1em 0}"""
+
+
+def _text_html(text: str) -> str:
+    """:func:`results_text` as HTML: its ``== ... ==`` lines as headings, the others as
+    paragraphs (prose that wraps, not a monospace block)."""
+    out = []
+    for line in text.splitlines():
+        if line.startswith("== ") and line.endswith(" =="):
+            out.append(f"<h3>{html.escape(line[3:-3])}</h3>")
+        elif line:
+            out.append(f"<p>{html.escape(line)}</p>")
+    return "".join(out)
 
 
 def _figure_html(name: str, png: bytes, caption: str) -> str:
@@ -453,15 +495,19 @@ def write_report(out_dir: Path, result: dict[str, Any], records: Records,
                       f"against tissue thickness, per controller, on the test set at "
                       f"{train_fid}."),
         "traces": (_fig_traces(train, scenarios), f"Measured pressing force against the true "
-                   f"blade depth (below the undeformed surface) for the test scenarios at the "
-                   f"quartiles of the thickness, at {train_fid}: solid while pressing down to "
-                   f"the deepest point, dotted while withdrawing; dashed black: the bone "
-                   f"surface; x: periods in bone contact."),
+                   f"blade depth (below the undeformed surface), one panel per controller, for "
+                   f"the test scenarios at the quartiles of the thickness (one colour each), at "
+                   f"{train_fid}: solid while pressing down to the deepest point, dotted while "
+                   f"withdrawing; dashed: that scenario's bone surface; x: periods in bone "
+                   f"contact."),
         "frame": (_fig_frame(frame[0]), frame[1])}
     if curves:
-        figures = {"learning_curve": (_fig_learning_curve(curves), "Learning curve: training "
-                   "episode returns (running mean) and the return on the validation set "
-                   "(EvalCallback, deterministic), per seed."), **figures}
+        baselines = {b: m["return"]["mean"] for b, m in
+                     sections[train_fid]["controllers"].items() if b in _COLORS}
+        figures = {"learning_curve": (_fig_learning_curve(curves, baselines), "Learning curve: "
+                   "training episode returns (running mean) and the return on the validation "
+                   "set (EvalCallback, deterministic), per seed; dashed: each scripted "
+                   f"baseline's mean return on the test set at {train_fid}."), **figures}
     paths = {}
     for name, (png, _) in {**charts, **figures}.items():
         paths[name] = out_dir / "figures" / f"{name}.png"
@@ -483,7 +529,8 @@ def write_report(out_dir: Path, result: dict[str, Any], records: Records,
     tables = "".join(f"<h3>Fidelity {html.escape(f)} ({html.escape(sec['role'])})</h3>"
                      f"{_table(sec['controllers'], sec['policy_over_seeds'], algo)}"
                      for f, sec in sections.items())
-    page = (f"<!doctype html><html><head><meta charset=utf-8><title>BladeCut-v0 evaluation"
+    page = (f"<!doctype html><html><head><meta charset=utf-8><meta name=viewport "
+            f"content='width=device-width, initial-scale=1'><title>BladeCut-v0 evaluation"
             f"</title><style>{_CSS}</style></head><body><h1>BladeCut-v0: {html.escape(algo)} "
             f"against the scripted baselines</h1>"
             f"{''.join(_figure_html(n, *v) for n, v in charts.items())}"
@@ -491,13 +538,14 @@ def write_report(out_dir: Path, result: dict[str, Any], records: Records,
             f"(deterministic actions, VecNormalize frozen); {ev['test_scenarios']} test "
             f"scenarios at {', '.join(ev['fidelities'])}, episodes run in "
             f"{ev['wall_time_s']:.0f} s on {ev['workers']} process(es).</p><h2>Results</h2>"
-            f"<pre>{html.escape(text)}</pre><h2>Metrics</h2><p>Mean [95% CI of the mean: "
+            f"{_text_html(text)}<h2>Metrics</h2><p>Mean [95% CI of the mean: "
             f"bootstrap; Wilson for the rates], standard deviation; yield = final cut depth / "
             f"tissue thickness.</p>{tables}<h2>Figures (training preset {html.escape(train_fid)})"
             f"</h2>{''.join(_figure_html(n, *v) for n, v in figures.items())}"
-            f"<h2>Configuration (resolved)</h2><pre>"
-            f"{html.escape(yaml.safe_dump(result['config'], sort_keys=False))}</pre>"
-            f"<h2>Versions</h2><pre>{html.escape(yaml.safe_dump(result['versions']))}</pre>"
+            f"<details><summary>Configuration (resolved)</summary><pre>"
+            f"{html.escape(yaml.safe_dump(result['config'], sort_keys=False))}</pre></details>"
+            f"<details><summary>Versions</summary><pre>"
+            f"{html.escape(yaml.safe_dump(result['versions']))}</pre></details>"
             f"</body></html>")
     paths["html"] = out_dir / "report.html"
     paths["html"].write_text(page)
