@@ -629,11 +629,7 @@ class BladeCutEnv(gym.Env, EzPickle):
             if self.camera_id == -1:  # the free camera of this scene, then the user's settings
                 self._camera = mujoco.MjvCamera()
                 mujoco.mjv_defaultFreeCamera(model, self._camera)
-                for key, value in self.default_camera_config.items():
-                    if isinstance(value, (list, tuple, np.ndarray)):
-                        getattr(self._camera, key)[:] = value
-                    else:
-                        setattr(self._camera, key, value)
+                _set_camera(self._camera, self.default_camera_config)
         self._renderer.update_scene(self._coupled.scene.data, camera=self._camera)
         return self._renderer.render().copy()
 
@@ -690,6 +686,13 @@ def _camera(camera_name: str | None, camera_id: int | None,
     if unknown:
         raise ValueError(f"default_camera_config has unknown keys {unknown}; allowed: "
                          f"{allowed}")
+    scratch = mujoco.MjvCamera()  # the values' types and shapes, checked on a scratch camera
+    for key, value in config.items():
+        try:
+            _set_camera(scratch, {key: value})
+        except (TypeError, ValueError):
+            raise ValueError(f"default_camera_config[{key!r}] = {value!r} is not a value of "
+                             f"mujoco.MjvCamera.{key} (now {getattr(scratch, key)!r})") from None
     if camera_name is not None:
         if camera_name not in CAMERAS:
             raise ValueError(f"camera_name must be one of {list(CAMERAS)}, got {camera_name!r}")
@@ -704,6 +707,16 @@ def _camera(camera_name: str | None, camera_id: int | None,
         raise ValueError(f"default_camera_config sets the free camera (camera_id=-1), but "
                          f"camera {CAMERAS[camera_id]!r} was chosen")
     return int(camera_id), dict(config)
+
+
+def _set_camera(camera, config: dict) -> None:
+    """Set the ``mujoco.MjvCamera`` attributes of ``config`` (arrays such as "lookat" in
+    place)."""
+    for key, value in config.items():
+        if isinstance(value, (list, tuple, np.ndarray)):
+            getattr(camera, key)[:] = value
+        else:
+            setattr(camera, key, value)
 
 
 def _has_display() -> bool:

@@ -280,6 +280,8 @@ def test_reward_terms_sum_to_the_reward():
     (dict(camera_id=-2), "camera_id"),
     (dict(camera_name="section", camera_id=0), "camera_name and camera_id"),
     (dict(default_camera_config={"zoom": 2.0}), "default_camera_config"),
+    (dict(default_camera_config={"lookat": [0.0, 0.0]}), "default_camera_config"),
+    (dict(default_camera_config={"distance": "far"}), "default_camera_config"),
     (dict(default_camera_config={"distance": 0.1}, camera_name="section"),
      "default_camera_config"),
     (dict(reset_noise_scale=-1e-4), "reset_noise_scale"),
