@@ -100,6 +100,7 @@ from analytics import edge_contact
 from analytics.validation import finite_array, in_range
 from envs.blade_mujoco import CoupledBladeTissue, CouplingStep, world_to_project
 from envs.tissue.config import TissueConfig
+from envs.tissue.mesh import TISSUE as TISSUE_LAYER
 from envs.tissue.presets import (CUTTING_BLADE, FIDELITIES, ROWS_MIN, cutting_config,
                                  preset_h_cut)
 
@@ -631,6 +632,7 @@ class BladeCutEnv(gym.Env, EzPickle):
                 mujoco.mjv_defaultFreeCamera(model, self._camera)
                 _set_camera(self._camera, self.default_camera_config)
         self._renderer.update_scene(self._coupled.scene.data, camera=self._camera)
+        _draw_fe_tissue(self._renderer.scene, self._coupled, self._params["tau_c"])
         return self._renderer.render().copy()
 
     def _section_image(self) -> NDArray[np.uint8]:
@@ -707,6 +709,65 @@ def _camera(camera_name: str | None, camera_id: int | None,
         raise ValueError(f"default_camera_config sets the free camera (camera_id=-1), but "
                          f"camera {CAMERAS[camera_id]!r} was chosen")
     return int(camera_id), dict(config)
+
+
+def _tissue_boxes(coupled: CoupledBladeTissue) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """The deformed FE tissue as world-frame boxes extruded along the block's length: each
+    active tissue element of the meshed half and its mirror image (the model is symmetric
+    about the cut plane) as the rectangle that spans its mean edge vectors. Returns centres
+    (n, 3) m, half sizes (n, 3) m, rotations (n, 3, 3) (columns: the box axes in world) and the
+    elements' Tresca stress (n,) Pa."""
+    fe, sc = coupled.fe, coupled.scene
+    m = sc.model
+    g = m.geom("tissue").id
+    keep = fe.active & (fe.layer == TISSUE_LAYER)
+    quads = (fe.mesh.nodes + fe.displacements()[:, 1:])[fe.mesh.elements[keep]]  # (n, 4, 2)
+    y_cut = coupled.config.y_cut
+    halves = []
+    for side in (-1.0, 1.0):  # world y = -(y - y_cut) for the meshed half, + for its mirror
+        wy = side * (quads[..., 0] - y_cut)
+        wz = sc.surface_height - quads[..., 1]
+        halves.append(np.stack([wy, wz], axis=-1))
+    q = np.concatenate(halves)  # (2n, 4, 2) in the world (y, z) plane
+    u = 0.5 * ((q[:, 1] - q[:, 0]) + (q[:, 2] - q[:, 3]))
+    v = 0.5 * ((q[:, 3] - q[:, 0]) + (q[:, 2] - q[:, 1]))
+    lu = np.linalg.norm(u, axis=1)
+    eu = u / lu[:, None]
+    ev = np.stack([-eu[:, 1], eu[:, 0]], axis=1)  # x cross eu: a right-handed box frame
+    hv = np.abs(np.einsum("ij,ij->i", ev, v))  # (the mirror half's quads turn the other way)
+    n = q.shape[0]
+    centre = np.column_stack([np.full(n, m.geom_pos[g, 0]), q.mean(axis=1)])
+    half = np.column_stack([np.full(n, m.geom_size[g, 0]), 0.5 * lu, 0.5 * hv])
+    rot = np.zeros((n, 3, 3))
+    rot[:, 0, 0] = 1.0
+    rot[:, 1:, 1] = eu
+    rot[:, 1:, 2] = ev
+    tresca = np.tile(fe.tresca()[keep], 2)
+    return centre, half, rot, tresca
+
+
+def _draw_fe_tissue(scene, coupled: CoupledBladeTissue, tau_c: float) -> None:
+    """Replace the scene's fixed tissue box by the deformed FE tissue (:func:`_tissue_boxes`),
+    coloured by Tresca stress as the section panel (viridis, 0 to 2 tau_c): the cut opens and
+    the blade shows in it. The box geom stays in the model (its contact-free placeholder) and
+    is made transparent in this scene only; boxes beyond the scene's capacity are left out."""
+    import mujoco
+    from matplotlib import colormaps
+
+    g = coupled.scene.model.geom("tissue").id
+    geoms = scene.geoms  # (a view of all maxgeom geoms: built once, not per index)
+    for i in range(scene.ngeom):
+        if geoms[i].objtype == mujoco.mjtObj.mjOBJ_GEOM and geoms[i].objid == g:
+            geoms[i].rgba[3] = 0.0
+    centre, half, rot, tresca = _tissue_boxes(coupled)
+    rgba = colormaps["viridis"](np.clip(tresca / (2.0 * tau_c), 0.0, 1.0)).astype(np.float32)
+    mats = rot.reshape(-1, 9)
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    first = scene.ngeom
+    n = min(len(centre), scene.maxgeom - first)
+    for k in range(n):
+        mujoco.mjv_initGeom(geoms[first + k], box, half[k], centre[k], mats[k], rgba[k])
+    scene.ngeom = first + n
 
 
 def _set_camera(camera, config: dict) -> None:

@@ -624,6 +624,40 @@ def test_rgb_array_frame_shows_the_scene_and_the_stressed_section():
     env.close()
 
 
+def test_scene_panel_draws_the_deformed_fe_tissue():
+    """The MuJoCo panel shows the FE tissue (both halves of every active tissue element as a
+    box, coloured by Tresca stress) in place of the fixed tissue box, made transparent: from
+    the section camera, the stress under the pressing blade shows in the 3D view too."""
+    from envs.tissue import TISSUE
+
+    env = BladeCutEnv(fidelity="fast", render_mode="rgb_array", width=320, height=160,
+                      camera_name="section")
+    env.reset(seed=0, options=FIXED)
+
+    def scene_panel():
+        frame = env.render()[:, :160]
+        scene, fe = env._renderer.scene, env._coupled.fe
+        geoms = [scene.geoms[i] for i in range(scene.ngeom)]
+        boxes = [g for g in geoms if g.objtype == mujoco.mjtObj.mjOBJ_UNKNOWN]
+        assert len(boxes) == 2 * np.sum(fe.active & (fe.layer == TISSUE))
+        tissue = env._coupled.scene.model.geom("tissue").id
+        (box,) = [g for g in geoms if g.objtype == mujoco.mjtObj.mjOBJ_GEOM
+                  and g.objid == tissue]
+        assert box.rgba[3] == 0.0
+        return frame
+
+    def stressed(f):  # viridis above ~0.3 (teal to green), absent from the unloaded scene
+        r, g, b = (f[..., k].astype(int) for k in range(3))
+        return int(np.sum((g > 90) & (b > 80) & (r < 90) & (g > r + 40)))
+
+    f0 = scene_panel()
+    for _ in range(30):  # 3 mm into the 4 mm tissue
+        env.step(np.array([1.0, 0.0]))
+    f1 = scene_panel()
+    assert stressed(f1) > stressed(f0) + 20, (stressed(f0), stressed(f1))
+    env.close()
+
+
 def test_v5_camera_keywords_choose_the_panel_camera():
     """Gymnasium MuJoCo v5's camera_name / camera_id / default_camera_config: the scene's
     cameras by name or index (CAMERAS is the MJCF order), -1 the free camera."""
