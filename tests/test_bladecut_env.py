@@ -636,14 +636,15 @@ def test_scene_panel_draws_the_deformed_fe_tissue():
 
     def scene_panel():
         frame = env.render()[:, :160]
-        scene, fe = env._renderer.scene, env._coupled.fe
-        geoms = [scene.geoms[i] for i in range(scene.ngeom)]
-        boxes = [g for g in geoms if g.objtype == mujoco.mjtObj.mjOBJ_UNKNOWN]
-        assert len(boxes) == 2 * np.sum(fe.active & (fe.layer == TISSUE))
+        renderer, fe = env._renderer, env._coupled.fe
+        drawn = renderer.scene.ngeom
+        geoms = renderer.scene.geoms  # (kept: the geoms are views into it)
         tissue = env._coupled.scene.model.geom("tissue").id
-        (box,) = [g for g in geoms if g.objtype == mujoco.mjtObj.mjOBJ_GEOM
-                  and g.objid == tissue]
+        (box,) = [geoms[i] for i in range(drawn) if geoms[i].objtype ==
+                  mujoco.mjtObj.mjOBJ_GEOM and geoms[i].objid == tissue]
         assert box.rgba[3] == 0.0
+        renderer.update_scene(env._coupled.scene.data, camera=env._camera)  # MuJoCo's own
+        assert drawn - renderer.scene.ngeom == 2 * np.sum(fe.active & (fe.layer == TISSUE))
         return frame
 
     def stressed(f):  # viridis above ~0.3 (teal to green), absent from the unloaded scene
