@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -204,6 +205,32 @@ def test_statistics():
         stratified_bootstrap_ci(scores, "median")
 
 
+def test_report_numbers_keep_small_values_visible():
+    from training.report import _number
+
+    assert [_number(x, 2) for x in (0.004, -0.003, 0.0, 0.006, 1.234)] == [
+        "0.004", "-0.003", "0.00", "0.01", "1.23"]
+    assert _number(4.2e-5, 3) == "4.2e-05" and _number(0.5, 0) == "0"
+
+
+def test_bootstrap_agrees_with_scipy():
+    """The percentile bootstrap of the mean against scipy.stats.bootstrap (method
+    "percentile"), an independent implementation with its own resampling stream: the bounds
+    agree within Monte Carlo error. For the mean of 50 standard normal values (standard error
+    0.14) a 2.5 % quantile of 2000 resamples has a standard deviation of about 0.008; two
+    independent estimates differ by 0.012 (one sd), so 0.05 is 4 sd."""
+    from scipy.stats import bootstrap
+
+    x = np.random.default_rng(7).standard_normal(50)
+    ref = bootstrap((x,), np.mean, n_resamples=2000, method="percentile",
+                    rng=np.random.default_rng(1)).confidence_interval
+    lo, hi = bootstrap_ci(x)
+    assert lo == pytest.approx(ref.low, abs=0.05) and hi == pytest.approx(ref.high, abs=0.05)
+    # and both near the normal-theory interval mean -+ 1.96 s / sqrt(n) (0.28 wide each side)
+    half = 1.96 * x.std(ddof=1) / math.sqrt(x.size)
+    assert (lo, hi) == pytest.approx((x.mean() - half, x.mean() + half), abs=0.05)
+
+
 def test_wilson_interval():
     """The Wilson bounds are the two rates p with |k/n - p| = z sqrt(p (1 - p) / n)."""
     z = 1.959963984540054  # the 97.5 % normal quantile
@@ -351,8 +378,12 @@ def test_tiny_run_report(tiny_run):
     assert not np.allclose(work["fast"], work["default"], rtol=1e-3)
     html = (rep / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 6
-    # the page opens with the chart, before any text of the results
-    assert html.index("alt='tradeoff'") < html.index("alt='returns'") < html.index("<pre>")
+    # the page opens with the chart, before any text of the results; the results are prose,
+    # the only monospace blocks the configuration and versions, folded
+    assert html.index("alt='tradeoff'") < html.index("alt='returns'") < html.index("Results")
+    assert html.count("<details>") == 2 and html.count("<pre>") == 2
+    assert "<pre>" not in re.sub(r"<details>.*?</details>", "", html, flags=re.S)
+    assert "<h3>fidelity fast (training preset)</h3>" in html
     text = (rep / "summary.txt").read_text()
     assert "== fidelity fast (training preset) ==" in text
     assert "== fidelity default (sim-to-sim check) ==" in text
