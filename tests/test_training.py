@@ -542,8 +542,10 @@ def test_cut_back_restores_the_best_model_of_the_kept_record(tiny_run, tmp_path)
 def test_interrupt_of_a_subprocess_run_with_worker_processes(tmp_path, signum):
     """As a user stops it: the signal (Ctrl-C: SIGINT) to the whole process group of a run
     with two SubprocVecEnv workers at a random moment of training; exit 130 / 143, one line
-    and no traceback on stderr, then resume and compare with the uninterrupted run (~90 s)."""
-    config = _tiny(n_envs=2, vec_env="subproc", n_timesteps=1024, checkpoint_freq=384)
+    and no traceback on stderr, then resume and compare with the uninterrupted run (~2 min)."""
+    # 2048 steps: training lasts well beyond the latest signal (3 s after the workers start;
+    # with 1024 steps a run on a fast moment of the machine finished first, ~5 s)
+    config = _tiny(n_envs=2, vec_env="subproc", n_timesteps=2048, checkpoint_freq=384)
     cfg = tmp_path / "sub.yaml"
     cfg.write_text(yaml.safe_dump(config))
     reference = tmp_path / "reference"
@@ -556,7 +558,7 @@ def test_interrupt_of_a_subprocess_run_with_worker_processes(tmp_path, signum):
     monitor = run / "seed_0" / "monitor" / "1.monitor.csv"
     while not monitor.exists() and proc.poll() is None:  # the workers are up
         time.sleep(0.1)
-    delay = float(np.random.default_rng().uniform(0.5, 6.0))
+    delay = float(np.random.default_rng().uniform(0.5, 3.0))
     print(f"signal {delay:.2f} s after the workers started")
     time.sleep(delay)
     os.killpg(proc.pid, signum)
@@ -567,9 +569,9 @@ def test_interrupt_of_a_subprocess_run_with_worker_processes(tmp_path, signum):
         f"interrupted by {signal.Signals(signum).name}: "), err
     latest = resume_point(run / "seed_0")
     upto = 0 if latest is None else latest[2]
-    assert upto < 1024
+    assert upto < 2048
     assert train_main(args + ["--resume"]) == 0
-    _check_one_history(run / "seed_0", reference / "seed_0", upto, 1024)
+    _check_one_history(run / "seed_0", reference / "seed_0", upto, 2048)
 
 
 @pytest.mark.parametrize("keep", [0.5, 0.99])
