@@ -131,17 +131,16 @@ TERMINATE_ON: tuple[str | None, ...] = ("chip", "touch", None)
 #: stiffer than the preset (E(0) = 6.9 MPa, cartilage), relaxation 100 times slower (times of
 #: hours: elastic within an episode), a Tresca initiation stress of 10 MPa (400 times the
 #: preset's), a fracture energy of 10 kJ/m^2 (above the highest reported for muscle, 8), a
-#: friction coefficient of 0.8 (twice the default range's top; knife-food fits reach 1, but
-#: from mu = 0.86 on the step's frictional contact problem fails to converge in about one
-#: episode in twenty of press-biased random actions: benchmarks/stress_sim_failures.py), a
-#: sensor noise of 1 N rms (of the order
-#: of the cutting force) and a bone strength of 500 MPa (twice cortical bone's).
+#: friction coefficient of 0.6 (1.5 times the default range's top; knife-food fits reach 1,
+#: but from mu = 0.73 on the step's frictional contact problem can fail to converge, on the
+#: finer meshes first: benchmarks/stress_sim_failures.py), a sensor noise of 1 N rms (of the
+#: order of the cutting force) and a bone strength of 500 MPa (twice cortical bone's).
 RANDOMIZATION_BOUNDS: dict[str, tuple[float, bool, float, bool]] = {
     "modulus_scale": (0.0, False, 10.0, True),
     "relaxation_time_scale": (0.0, False, 100.0, True),
     "tau_c": (0.0, False, 10e6, True),
     "G_c": (0.0, False, 10e3, True),
-    "mu": (0.0, True, 0.8, True),
+    "mu": (0.0, True, 0.6, True),
     "force_noise": (0.0, True, 1.0, True),
     "bone_strength": (0.0, False, 500e6, True)}
 

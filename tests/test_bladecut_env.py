@@ -311,10 +311,10 @@ def test_bad_reset_options_name_the_option(options, name):
 def test_the_upper_bounds_themselves_are_allowed():
     """Every upper bound of RANDOMIZATION_BOUNDS is allowed itself: a range reaching it
     builds, an option equal to it resets to it."""
-    env = BladeCutEnv(fidelity="fast", mu_range=(0.0, 0.8), G_c_range=(300.0, 10e3),
+    env = BladeCutEnv(fidelity="fast", mu_range=(0.0, 0.6), G_c_range=(300.0, 10e3),
                       bone_strength_range=(100e6, 500e6), force_noise_range=(0.0, 1.0))
-    _, info = env.reset(seed=0, options={"mu": 0.8, "modulus_scale": 10.0})
-    assert info["mu"] == 0.8 and info["modulus_scale"] == 10.0
+    _, info = env.reset(seed=0, options={"mu": 0.6, "modulus_scale": 10.0})
+    assert info["mu"] == 0.6 and info["modulus_scale"] == 10.0
 
 
 @pytest.mark.parametrize("action", ["ab", np.array([1j, 0.0]), [1j, 0], [True, False],
