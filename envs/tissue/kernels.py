@@ -843,8 +843,8 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
     (2 x max_iter): a warm start can cycle, a node at the edge of the contact zone flipping in
     and out. If that fails too, the Newton iteration globalized on the problem's potential
     (:func:`contact_newton_energy`, 4 x max_iter): where a node sits at a kink of its law the
-    |R|^2 line search stalls. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1, each from the
-    previous solution (a softer penalty is nearly linear; robust for a deep first contact of a
+    |R|^2 line search stalls. If that fails too, penalty continuation: k x 1e-4, 1e-3, ..., 1,
+    each from the previous solution (a softer penalty is nearly linear; robust for a deep first contact of a
     rounded edge between two nodes, where plain Newton cycles between them).
 
     Returns (u, f, gap, nrm, sT, pn, slip, iterations, residual, converged, Jinv, new anchors,

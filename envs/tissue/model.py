@@ -731,7 +731,7 @@ class TissueModel:
             # a step whose edge crosses the bone surface (down or up) is split where it
             # crosses: the stiff touch or release then falls on a step boundary, where the
             # energy account of the node is exact (inside a step it is interpolated)
-            y_old, z0 = self._blade[:2].tolist()
+            z0 = float(self._blade[1])
             z1, tt = float(pn[1]), cfg.tissue_thickness
             lo, hi = tt * (1.0 - 1e-6), tt * (1.0 + 1e-6)
             if ((z0 < lo and z1 > hi) or (z0 > hi and z1 < lo)) and prescribed is None:
@@ -741,16 +741,23 @@ class TissueModel:
                 rest = self._step_checked(dt * (1.0 - s_), pn, vx, None)
                 return replace(rest, iterations=first.iterations + rest.iterations,
                                released=first.released + rest.released)
-            travel = math.hypot(float(pn[0]) - y_old, z1 - z0)
             # slicing does not move the contact geometry: allow 8x more of it
-            travel = max(travel, abs(vx) * dt / 8.0)
-            n_sub = int(min(cfg.max_substeps,
-                            max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
+            n_sub = self._substeps(pn, abs(vx) * dt / 8.0)
         if n_sub == 1:
             if cfg.front_split and prescribed is None:
                 return self._advance_front(dt, pn, vx)
             return self._advance_retry(dt, pn, vx, prescribed, 0)
         return self._split(dt, pn, vx, prescribed, n_sub, 0)
+
+    def _substeps(self, pose: NDArray[np.float64], other_travel: float = 0.0) -> int:
+        """Equal substeps (1 to ``max_substeps``) of a move of the blade to ``pose`` (y, z):
+        its in-plane travel, or ``other_travel`` (m) if larger, in pieces of at most
+        ``substep_travel * h_cut``."""
+        cfg = self.config
+        y0, z0 = self._blade[:2].tolist()
+        travel = max(math.hypot(float(pose[0]) - y0, float(pose[1]) - z0), other_travel)
+        return int(min(cfg.max_substeps,
+                       max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
 
     def _advance_front(self, dt: float, pose: NDArray[np.float64] | None, vx: float
                        ) -> StepResult:
@@ -1062,9 +1069,7 @@ class TissueModel:
         cfg = self.config
         n_sub = 1
         if pn is not None and cfg.blade is not None and cfg.substep_travel > 0.0:
-            travel = math.hypot(*(pn - self._blade[:2]).tolist())
-            n_sub = int(min(cfg.max_substeps,
-                            max(1, math.ceil(travel / (cfg.substep_travel * cfg.h_cut)))))
+            n_sub = self._substeps(pn)
         if n_sub == 1:
             return self._advance(0.0, pn, 0.0, prescribed)
         return self._split(0.0, pn, 0.0, prescribed, n_sub, 0, jump=True)
