@@ -461,13 +461,18 @@ def _check_one_history(seed_dir: Path, reference: Path, upto: int, final: int) -
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_saves_a_checkpoint_and_resume_continues_one_history(
-        tiny_run, tmp_path, monkeypatch, capsys, signum):
+        tiny_run, tmp_path, monkeypatch, capsys, request, signum):
     """A signal at a random step of a tiny run (the real handler, in-process): exit status
     128 + signum, one line naming the interrupted checkpoint and the resume command, the
     folder cut back to the checkpoint; the resumed run matches the uninterrupted one."""
     # a random moment; SIGNAL_AT=<step> repeats one (it is printed on failure)
     at = int(os.environ.get("SIGNAL_AT") or np.random.default_rng().integers(1, 256))
     print(f"signal at step {at}")
+    # the handlers a foreground run has: pytest started in the background (``cmd &``) inherits
+    # SIGINT ignored, and the trainer rightly leaves an ignored signal ignored
+    for s, h in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
+        previous = signal.signal(s, h)
+        request.addfinalizer(lambda s=s, h=previous: signal.signal(s, h))
     monitored = train_module._monitored_env
     monkeypatch.setattr(train_module, "_monitored_env",
                         lambda *a: _SignalAt(monitored(*a), at, signum))
@@ -477,6 +482,7 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues_one_history(
     args = ["--config", str(cfg), "--out", str(run), "--no-progress-bar"]
     assert train_main(args) == 128 + signum
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     err = capsys.readouterr().err.strip().splitlines()
     name = signal.Signals(signum).name
     assert len(err) == 1 and err[0].startswith(f"interrupted by {name}: "), err
