@@ -68,6 +68,20 @@ def _sd(py, pz, V, NR, r):
 
 
 @kernel
+def _friction_coefficient(py, M, NR, mu):
+    """Coulomb coefficient of a contact node at local y ``py`` (m) against the obstacle of
+    :func:`_sd` with an M-vertex polygon: 0 past a half model's symmetry wall (a released
+    cut-plane node that crossed the plane meets its own mirror image, the other half's face,
+    which moves with it: no relative slip, no friction), else ``mu``. With friction there, the
+    wall's concave corner at the edge held a released node at the edge's lowest point and
+    carried it down with the blade (the surface node 0.76 mm deep at mu 0.2, 1 ms steps),
+    until it snapped back up the flank."""
+    if NR.shape[0] > M and py > NR[M, 0]:
+        return 0.0
+    return mu
+
+
+@kernel
 def _sd_polygon(py, pz, V, NR, r):
     """Signed distance, outward normal and curvature of one point to the rounded polygon V."""
     M = V.shape[0]
@@ -161,15 +175,16 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
         sT[i, 0] = st0
         sT[i, 1] = st1
         sT[i, 2] = st2
-        is_slip = kt[i] * sn > mu * p
+        mu_i = _friction_coefficient(py - bp[0], V.shape[0], NR, mu)
+        is_slip = kt[i] * sn > mu_i * p
         slip[i] = is_slip
         if is_slip:
             h0 = st0 / sn
             h1 = st1 / sn
             h2 = st2 / sn
-            f[i, 0] = p * ny - mu * p * h0
-            f[i, 1] = p * nz - mu * p * h1
-            f[i, 2] = -mu * p * h2
+            f[i, 0] = p * ny - mu_i * p * h0
+            f[i, 1] = p * nz - mu_i * p * h1
+            f[i, 2] = -mu_i * p * h2
         else:
             f[i, 0] = p * ny - kt[i] * st0
             f[i, 1] = p * nz - kt[i] * st1
@@ -194,14 +209,14 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
         jac[i, 1, 1] = -k * nz * nz + p * Dzz
         if is_slip:
             # Q = I - h h^T; jac += mu kn h n^T - (mu p / sn) Q dsT
-            c = mu * p / sn
+            c = mu_i * p / sn
             q00 = 1.0 - h0 * h0
             q01 = -h0 * h1
             q02 = -h0 * h2
             q11 = 1.0 - h1 * h1
             q12 = -h1 * h2
             q22 = 1.0 - h2 * h2
-            mk = mu * k
+            mk = mu_i * k
             jac[i, 0, 0] += mk * h0 * ny - c * (q00 * d00 + q01 * d10)
             jac[i, 0, 1] += mk * h0 * nz - c * (q00 * d01 + q01 * d11)
             jac[i, 0, 2] += -c * q02
@@ -645,8 +660,11 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
     act_prev = gap < 0.0
     Jinv = np.zeros((0, 0))
     d0 = np.empty(nd)
+    mus = np.empty(m)
     for it in range(1, max_iter + 1):
-        cone = mu * pn
+        for i in range(m):
+            mus[i] = _friction_coefficient(X[i, 0] + u[i, 0] - bp[0], V.shape[0], NR, mu)
+        cone = mus * pn
         for a in range(nd):
             d0[a] = u.ravel()[dofs[a]] - u_free.ravel()[dofs[a]]
         slope = 0.0
@@ -666,12 +684,12 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
                     nv[1] = nrm[i, 1]
                     sn = np.sqrt(sT[i, 0] ** 2 + sT[i, 1] ** 2 + sT[i, 2] ** 2)
                     c_t = 0.0
-                    if mu > 0.0:
+                    if mus[i] > 0.0:
                         c_t = kt[i] if not (slip[i] and sn > 0.0) else cone[i] / sn
                     for a in range(3):
                         for b in range(3):
                             pt_ab = (1.0 if a == b else 0.0) - nv[a] * nv[b]
-                            if mu > 0.0 and slip[i] and sn > 0.0:
+                            if mus[i] > 0.0 and slip[i] and sn > 0.0:
                                 pt_ab -= sT[i, a] * sT[i, b] / (sn * sn)
                             jac_s[i, a, b] = -kn[i] * nv[a] * nv[b] - c_t * pt_ab
                 du = _newton_direction(W, jac_s, gap, R, False)[0]
@@ -800,8 +818,9 @@ def gather_compliance(W_ip, W_ap, slots, has_ap):
 
 
 @kernel
-def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
-    """Return mapping and interface energies after convergence.
+def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mus):
+    """Return mapping and interface energies after convergence; ``mus`` (m,) the nodes'
+    Coulomb coefficients (:func:`_friction_coefficient`).
 
     Returns (new anchors (m, 3), slide length (m,) m, tangential force magnitude (m,) N/m,
     penalty energy (m,) J/m)."""
@@ -815,7 +834,7 @@ def contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu):
             continue
         sn = np.sqrt(sT[i, 0] ** 2 + sT[i, 1] ** 2 + sT[i, 2] ** 2)
         if slip[i] and sn > 0.0:
-            keep = (mu * pn[i] / kt[i]) / sn
+            keep = (mus[i] * pn[i] / kt[i]) / sn
             ln = 0.0
             for a in range(3):
                 sh = sT[i, a] * (1.0 - keep)
@@ -875,9 +894,12 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
                 break
         u = u_c
         it = total
-    new_anchor, slide, ftm, pen = contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mu)
+    mus = np.empty(u.shape[0])
+    for i in range(u.shape[0]):
+        mus[i] = _friction_coefficient(X[i, 0] + u[i, 0] - bp[0], V.shape[0], NR, mu)
+    new_anchor, slide, ftm, pen = contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mus)
     active = gap < 0.0
-    fw = mu * pn * slide
+    fw = mus * pn * slide
     return (u, f, gap, nrm, sT, pn, slip, it, rn, ok, Jinv, new_anchor, slide, ftm, pen, active,
             fw, Wf)
 

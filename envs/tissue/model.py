@@ -112,6 +112,15 @@ class StepResult:
         F_n (1 + xi^2) / w (= G_c while the edge cuts).
     friction_force : summed magnitude of the Coulomb (tangential) contact forces on the blade's
         faces, N (the "frictional contact force" of FE codes; not a resultant).
+    force_before_release : (3,) ``force`` at the end of the step's motion, before the step's
+        node releases (each an instantaneous re-equilibration with the blade held, which drops
+        the force at no work); ``force`` itself when nothing was released. The work of a step
+        is the trapezoid of the previous step's ``force`` and this one on the blade's travel:
+        W = -1/2 (F_prev + F_before_release) . (dx, dy, dz) (docs/cutting.md, "Energy").
+    work : work done on the body in this step, J: the blade's (and that of prescribed
+        displacements), the increment of ``energies.external_work``. It also covers what the
+        step-end forces cannot show: the forces between the substeps of a split step and
+        releases inside it.
     """
 
     time: float
@@ -130,6 +139,8 @@ class StepResult:
     energy_release_rate: NDArray[np.float64]
     friction_force: float
     account: dict = field(repr=False, compare=False)
+    force_before_release: NDArray[np.float64] = field(default=None, repr=False)
+    work: float = 0.0
 
     @property
     def energies(self) -> Energies:
@@ -719,7 +730,10 @@ class TissueModel:
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
         pn = None if pose is None else self._checked_pose(pose)
         vx = 0.0 if velocity is None else self._checked_vx(velocity)
-        return self._step_checked(dtf, pn, vx, prescribed)
+        w0 = self._E["external_work"]
+        res = self._step_checked(dtf, pn, vx, prescribed)
+        res.work = float(self._E["external_work"] - w0)
+        return res
 
     def _step_checked(self, dt: float, pn: NDArray[np.float64] | None, vx: float,
                       prescribed) -> StepResult:
@@ -959,6 +973,7 @@ class TissueModel:
         fr = self.fracture
         released, iters = self._early_releases, res.iterations
         self._early_releases = 0
+        force_before = res.force
         G = np.zeros(4)
         cut_through = not self._pinned.size
         while not cut_through:
@@ -991,6 +1006,14 @@ class TissueModel:
             if res_new is None:
                 break
             res = res_new
+            if j == 0:
+                # initiation (puncture): the cut opens from the surface to the edge at once, and
+                # the process zone starts there, unloaded (its force then rises over its length
+                # of travel, paid by the blade's work). Started at the surface instead, it
+                # caught up in the next step, booking G_c per unit area of the whole indentation
+                # depth as work that no force on the blade did (docs/cutting.md, "Energy").
+                edge = min(max(float(self._blade[1]), 0.0), self.config.tissue_thickness)
+                self._pz[0] = max(self._pz[0], edge)
             if ahead:
                 self._split_depth = self._row_z[j + 1]
             released += 1
@@ -1008,7 +1031,8 @@ class TissueModel:
             res.energy_release_rate[:] = G
             return res
         return replace(res, released=released, iterations=iters, energy_release_rate=G.copy(),
-                       cut_depth=self.cut_depth, account=dict(self._E))
+                       cut_depth=self.cut_depth, account=dict(self._E),
+                       force_before_release=force_before)
 
     def _release(self, j: int, account: str) -> StepResult | None:
         """Release the cut plane's node j and re-equilibrate at once with the blade held
@@ -1070,9 +1094,13 @@ class TissueModel:
         n_sub = 1
         if pn is not None and cfg.blade is not None and cfg.substep_travel > 0.0:
             n_sub = self._substeps(pn)
+        w0 = self._E["external_work"]
         if n_sub == 1:
-            return self._advance(0.0, pn, 0.0, prescribed)
-        return self._split(0.0, pn, 0.0, prescribed, n_sub, 0, jump=True)
+            res = self._advance(0.0, pn, 0.0, prescribed)
+        else:
+            res = self._split(0.0, pn, 0.0, prescribed, n_sub, 0, jump=True)
+        res.work = float(self._E["external_work"] - w0)
+        return res
 
     def _pin_system(self, fac: _Factor):
         """The pins holding the uncut part of the cut plane at u_y = 0 (see
@@ -1350,8 +1378,9 @@ class TissueModel:
             self._sym, cfg.length_x
         F_pl = (-fx * s0, -fy * s1, -fz * s2)
         mx, my, mz = moment
+        force = np.array([F_pl[0] * L, F_pl[1] * L, F_pl[2] * L])
         return StepResult(
-            time=self._time, force=np.array([F_pl[0] * L, F_pl[1] * L, F_pl[2] * L]),
+            time=self._time, force=force, force_before_release=force,
             moment=np.array([mx * m0 * L, my * m1 * L, mz * m2 * L]),
             contact_length=contact_len * sym,
             tissue_force=np.array([-tx * s0 * L, -ty * s1 * L, -tz * s2 * L]),
@@ -1381,7 +1410,8 @@ class TissueModel:
             tissue_force=z3.copy(), bone_force=z3.copy(), bone_contact=False, n_contact=0,
             iterations=0, force_per_length=z3.copy(), cut_depth=self.cut_depth,
             remaining_thickness=cfg.tissue_thickness - float(pose_new[1]), released=0,
-            energy_release_rate=np.zeros(4), friction_force=0.0, account=dict(self._E))
+            energy_release_rate=np.zeros(4), friction_force=0.0, account=dict(self._E),
+            force_before_release=z3)
 
     # ------------------------------------------------------------------ read access
     def _stored_bulk(self) -> float:

@@ -80,6 +80,43 @@ def test_half_model_obstacle_pushes_strayed_plane_nodes_back_to_their_own_side()
                                                         rel=1e-12, abs=1e-18)
 
 
+def test_a_node_past_the_symmetry_plane_meets_its_mirror_without_friction():
+    # past the plane the obstacle is the node's own mirror image (the other half's face, which
+    # moves with it): no relative slip, so mu = 0 there; on the tissue's side and on the plane
+    # (an uncut node, u_y = 0) the blade's own mu
+    from envs.tissue.kernels import _friction_coefficient
+    M, w = 5, 1e-13
+    NR = np.zeros((M + 1, 2))
+    NR[M, 0] = w
+    assert _friction_coefficient(2 * w, M, NR, 0.3) == 0.0
+    assert _friction_coefficient(w, M, NR, 0.3) == 0.3
+    assert _friction_coefficient(0.0, M, NR, 0.3) == 0.3
+    assert _friction_coefficient(-1e-6, M, NR, 0.3) == 0.3
+    assert _friction_coefficient(1.0, M, NR[:M], 0.3) == 0.3  # a full model has no wall
+
+
+@pytest.mark.parametrize("mu", [0.2, 0.3])
+def test_released_surface_node_is_not_carried_down_by_the_edge(mu):
+    # with friction on the mirror wall its concave corner at the edge held the released surface
+    # node at the edge's lowest point and carried it 0.76 mm down (1 ms steps, 1 cm/s, mu 0.2
+    # and 0.3), until it snapped back up the flank: the step booked -0.6 mJ of blade work (the
+    # trapezoid of the node's force over its 0.7 mm jump) with the blade moving 10 um. Now a
+    # released node stays within 0.08 mm of its own depth (measured 0.035 / 0.075 mm; the
+    # tolerance is a third of an element, 0.25 mm here) and no step of a steady press books
+    # negative work.
+    cfg = cutting_config("default", blade=replace(CUTTING_BLADE, mu=mu))
+    model = TissueModel(cfg)
+    Xz = model.mesh.nodes[model._plane, 1]
+    drag = 0.0
+    for r in press(model, 1.5e-3, dt=1e-3):
+        assert r.work >= 0.0  # (0 before the touch)
+        free = ~model._pinned
+        if free.any():
+            z = model.deformed_positions(model._plane[free])[:, 1]
+            drag = max(drag, float((z - Xz[free]).max()))
+    assert drag < 0.08e-3
+
+
 def test_cutting_force_is_insensitive_to_a_tiny_change_of_the_start():
     # a 0.3 um (0.1% of h) shift of the blade's start must not change the cut: before the
     # symmetric obstacle it switched the faces' friction between 1.4 and 3.1 N (mean F_n 9.35 vs
@@ -106,12 +143,15 @@ def full_cut():
 
 
 def test_fracture_energy_is_Gc_per_unit_area(full_cut):
-    # the edge process zone dissipates G_c per unit new crack area, whatever the mesh; the cut
-    # here reaches the bone, so fracture = G_c * length_x * tissue_thickness (exact up to
-    # round-off; releases ahead of the edge, if any, add their measured drop on top).
+    # the edge process zone dissipates G_c per unit new crack area, whatever the mesh, from the
+    # depth where the surface ruptured (the puncture opens the cut to the edge at once, paid by
+    # the energy the release frees) down to the bone: fracture = G_c * length_x * (thickness -
+    # d0), exact up to round-off; releases ahead of the edge, if any, add their drop on top.
     cfg, model, res = full_cut
     e = res[-1].energies
-    nominal = cfg.fracture.G_c * cfg.length_x * cfg.tissue_thickness
+    d0 = next(r.cut_depth for r in res if r.cut_depth > 0.0)
+    assert 0.0 < d0 < 0.5 * cfg.h_cut  # (0.08 mm here: 8 of the 10 ms steps' travel)
+    nominal = cfg.fracture.G_c * cfg.length_x * (cfg.tissue_thickness - d0)
     assert res[-1].cut_depth == pytest.approx(cfg.tissue_thickness)
     assert e.fracture >= nominal * (1 - 1e-9)
     assert e.fracture == pytest.approx(nominal, rel=0.02)
@@ -125,6 +165,36 @@ def test_energy_balance_over_a_full_cut_to_bone(full_cut):
     for name in ("external_work", "stored", "viscous", "friction", "fracture", "removed"):
         assert getattr(e, name) >= -1e-12
     assert abs(e.balance_error) <= 0.02 * e.external_work
+
+
+@pytest.mark.parametrize("preset, dt", [
+    ("train", 0.01), ("train", 1e-3), ("default", 0.01), ("default", 1e-3), ("fast", 0.01),
+    ("fast", 1e-3), pytest.param("accurate", 0.01, marks=pytest.mark.slow),
+    pytest.param("accurate", 1e-3, marks=pytest.mark.slow)])
+def test_work_integrated_from_the_reported_forces_closes_the_balance(preset, dt):
+    # a user's own account of a cut down to the bone at 1 cm/s (the steps before the touch):
+    # the trapezoid of the reported forces (the previous step's force, this step's force
+    # before its releases) on the blade's travel. Measured: within 0.43% of the model's
+    # external work and a balance residual within 0.45% at every preset and at 1 and 10 ms
+    # steps (with the step-end forces alone, before the initiation fix and force_before_release:
+    # -1.9% to -4.0% at 10 ms); the issue's bound is 1%. The reported step work sums to the
+    # account exactly.
+    cfg = cutting_config(preset)
+    model = TissueModel(cfg)
+    f_prev, z_prev, w_user, w_steps = np.zeros(3), -2e-5, 0.0, 0.0
+    for r in press(model, cfg.tissue_thickness + 0.2e-3, dt=dt, stop_on_bone=True):
+        if r.bone_contact:
+            break
+        z = cfg.tissue_thickness - r.remaining_thickness
+        w_user -= 0.5 * (f_prev[2] + r.force_before_release[2]) * (z - z_prev)
+        w_steps += r.work
+        e = r.energies
+        f_prev, z_prev = r.force, z
+    assert np.array_equal(r.force_before_release, r.force) or r.released
+    assert w_steps == pytest.approx(e.external_work, rel=1e-12)
+    assert w_user == pytest.approx(e.external_work, rel=0.01)
+    dissipated = e.stored + e.viscous + e.friction + e.fracture + e.removed
+    assert abs(w_user - dissipated) <= 0.01 * w_user
 
 
 def test_cut_follows_the_edge_and_never_lets_it_through_without_force(full_cut):

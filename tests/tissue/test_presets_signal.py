@@ -152,15 +152,16 @@ def _press_rows(gradual: bool, depth: float = 1.5e-3, v: float = 0.002):
 
 def test_gradual_release_keeps_the_force_continuous_and_the_energy_balanced():
     # 2 mm/s, 0.25 mm rows: the edge crosses four rows between 0.5 and 1.5 mm (~0.4 s a press).
-    # Released at once, each front release drops the force: the largest change between two
-    # 10 ms steps there is 2.3 N (measured; the drop of a row's ramp, ~0.3 N, plus a face node
-    # snapping over the blade's shoulder with it). Released gradually it is 0.24 N, as
-    # `accurate`'s own (0.22 N at 0.125 mm rows, 5 ms steps, sampled every 10 ms: a face node
-    # reaching the blade's shoulder), so 0.35 N bounds it with a margin while the discrete
-    # release exceeds 1 N. The work of the front node's force on the body (trapezoid per step)
-    # is booked as removed, so the account stays balanced: |error| 1.7e-6 of the work measured
-    # (5.4e-3 with the discrete release, whose instantaneous drop is booked from the account's
-    # own change), bounded at 1e-4; the removed share falls (0.5% against 1.5% of the work).
+    # Released at once, each front release drops the force by its row's ramp: the largest
+    # change between two 10 ms steps there is 0.36 N (measured; 2.3 N while the mirror wall had
+    # friction and a released node carried down by the edge snapped back with a release,
+    # docs/cutting.md section 2). Released gradually it is 0.24 N, as `accurate`'s own (0.22 N
+    # at 0.125 mm rows, 5 ms steps, sampled every 10 ms: a face node reaching the blade's
+    # shoulder): 0.3 N bounds it with a margin, and the discrete release stays 1.3x above it
+    # (measured 1.5x). The work of the front node's force on the body (trapezoid per step) is
+    # booked as removed, so the account stays balanced: |error| 7.5e-6 of the work measured
+    # (5.1e-5 with the discrete release, whose instantaneous drop is booked from the account's
+    # own change), bounded at 1e-4; the removed share falls (0.6% against 0.8% of the work).
     dF, E, removed = {}, {}, {}
     for gradual in (False, True):
         z, F, model = _press_rows(gradual)
@@ -171,8 +172,8 @@ def test_gradual_release_keeps_the_force_continuous_and_the_energy_balanced():
         removed[gradual] = en.removed / en.external_work
         assert model.deferred_releases == 0 and model.snap_events == 0
         assert model.cut_depth > 1.3e-3  # the front followed the edge (releases not stuck)
-    assert dF[False] > 1.0
-    assert dF[True] <= 0.35
+    assert dF[True] <= 0.3
+    assert dF[False] >= 1.3 * dF[True]
     assert abs(E[True]) <= 1e-4
     assert 0.0 < removed[True] < removed[False]
 
