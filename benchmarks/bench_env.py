@@ -8,7 +8,9 @@ Rows (single process, one core: OMP/OPENBLAS threads = 1, set below; every env m
   episode end, parameters randomized at every reset (as in training);
 * ``oracle``: the OraclePolicy baseline (press through the tissue to 0.1 mm above the bone,
   withdraw): the cost of steps that actually cut;
-* HalfCheetah-v5 with random actions.
+* HalfCheetah-v5 with random actions: measured before the first row and after each (a third
+  of a row's time), so that each row's ratio is to the reference beside it (the mean of the
+  two around it): this host's speed drifts several-fold within minutes.
 
 Steps per second count the time inside ``step()`` only: the action is drawn before the timer
 starts (Gymnasium's ``Box.sample()`` alone takes ~40 us here, about half a HalfCheetah step); the
@@ -20,7 +22,8 @@ the FE model (``TissueModel.step``, probes included), the rest of the coupling (
 tangent updates, sensors) and the environment itself (observation, reward, info, wrappers).
 
 A second table times PPO end to end (SB3 PPO, 2 environments in a DummyVecEnv, MLP 64-64,
-n_steps 512: rollouts and updates) on BladeCut-v0 against the same PPO on HalfCheetah-v5.
+n_steps 512: rollouts and updates) on BladeCut-v0 against the same PPO on HalfCheetah-v5, run
+before the first fidelity and after each (the ratio to the two beside it).
 
 Usage: python benchmarks/bench_env.py [--seconds S] [--quick] [--ppo-steps N]
 """
@@ -144,16 +147,30 @@ def reset_times(fidelity: str, n: int = 10) -> tuple[float, float]:
     return 1e3 * float(np.mean(cold)), 1e3 * float(np.mean(warm))
 
 
-def run(seconds: float) -> list[dict]:
-    try:  # the reference first: it needs gymnasium's MuJoCo extra (imageio)
-        ref_env = gym.make("HalfCheetah-v5")
+def _reference_env():
+    """HalfCheetah-v5 (it needs gymnasium's MuJoCo extra, imageio), action space seeded."""
+    try:
+        env = gym.make("HalfCheetah-v5")
     except (ImportError, gym.error.DependencyNotInstalled) as err:
         raise SystemExit(f"HalfCheetah-v5 is not available ({err}); install "
                          "'gymnasium[mujoco]'") from None
-    ref_env.action_space.seed(0)
-    ref = measure(ref_env, lambda obs: ref_env.action_space.sample(), seconds, None)
-    ref_env.close()
+    env.action_space.seed(0)
+    return env
+
+
+def run(seconds: float) -> list[dict]:
+    """The rows of :func:`table`. HalfCheetah-v5 is measured before the first row and after
+    each row (a third of ``seconds`` each time); each row's ratio is to the mean of the two
+    measurements beside it (``ref_steps_per_s``), since this host's speed drifts within
+    minutes. The last row is HalfCheetah's first measurement."""
+    ref_env = _reference_env()
+
+    def reference() -> dict:
+        return measure(ref_env, lambda obs: ref_env.action_space.sample(), seconds / 3.0, None)
+
+    ref = reference()
     ref.update(env="HalfCheetah-v5", policy="random")
+    before = ref["steps_per_s"]
     timers = _Timers()
     rows = []
     for fidelity in FIDELITIES:
@@ -167,11 +184,16 @@ def run(seconds: float) -> list[dict]:
                 act = lambda obs, pi=pi: pi.predict(obs)[0]  # noqa: E731
             row = measure(env, act, seconds, timers)
             env.close()
-            row.update(env=f"BladeCut-v0 {fidelity}", policy=policy)
+            after = reference()["steps_per_s"]
+            row.update(env=f"BladeCut-v0 {fidelity}", policy=policy,
+                       ref_steps_per_s=0.5 * (before + after))
+            before = after
             rows.append(row)
         cold, warm = reset_times(fidelity)
         for row in rows[-2:]:
             row.update(reset_cold_ms=cold, reset_warm_ms=warm)
+    ref_env.close()
+    ref["ref_steps_per_s"] = ref["steps_per_s"]
     return rows + [ref]
 
 
@@ -201,19 +223,24 @@ def ppo_rate(env_id: str, timesteps: int, **env_kwargs) -> float:
 
 
 def ppo_table(timesteps: int, fidelities: tuple[str, ...]) -> str:
-    """PPO end to end on BladeCut-v0 at each fidelity against HalfCheetah-v5, same run."""
-    ref = ppo_rate("HalfCheetah-v5", timesteps)
-    out = ["| env | PPO env steps/s | / PPO on HalfCheetah |", "|---|---|---|",
-           f"| HalfCheetah-v5 | {ref:.0f} | 1.000 |"]
+    """PPO end to end on BladeCut-v0 at each fidelity against HalfCheetah-v5, same run: PPO on
+    HalfCheetah before the first fidelity and after each; each ratio is to the mean of the two
+    beside it."""
+    before = ppo_rate("HalfCheetah-v5", timesteps)
+    out = ["| env | PPO env steps/s | PPO on HalfCheetah beside it | ratio |", "|---|---|---|---|",
+           f"| HalfCheetah-v5 | {before:.0f} | | 1.000 |"]
     for fidelity in fidelities:
         r = ppo_rate("BladeCut-v0", timesteps, fidelity=fidelity)
-        out.append(f"| BladeCut-v0 {fidelity} | {r:.0f} | {r / ref:.3f} |")
+        after = ppo_rate("HalfCheetah-v5", timesteps)
+        ref = 0.5 * (before + after)
+        out.append(f"| BladeCut-v0 {fidelity} | {r:.0f} | {before:.0f} / {after:.0f} | "
+                   f"{r / ref:.3f} |")
+        before = after
     return "\n".join(out)
 
 
 def table(rows: list[dict]) -> str:
-    ref = rows[-1]["steps_per_s"]
-    out = ["| env | policy | steps/s | / HalfCheetah | floor | with actions, steps/s | "
+    out = ["| env | policy | steps/s | / HalfCheetah beside it | floor | with actions, steps/s | "
            "median / p95 / max ms | FE / coupling / env | reset cold / warm ms |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -226,7 +253,8 @@ def table(rows: list[dict]) -> str:
         rs = (f"{r['reset_cold_ms']:.0f} / {r['reset_warm_ms']:.1f}"
               if "reset_cold_ms" in r else f"{r['reset_ms']:.2f}")
         out.append(f"| {r['env']} | {r['policy']} | {r['steps_per_s']:.0f} | "
-                   f"{r['steps_per_s'] / ref:.3f} | {fl} | {r['with_actions']:.0f} | "
+                   f"{r['steps_per_s'] / r['ref_steps_per_s']:.3f} | {fl} | "
+                   f"{r['with_actions']:.0f} | "
                    f"{r['median_ms']:.2f} / "
                    f"{r['p95_ms']:.1f} / {r['max_ms']:.0f} | {split} | {rs} |")
     return "\n".join(out)
