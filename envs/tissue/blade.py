@@ -20,7 +20,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["blade_core", "half_blade_core", "signed_distance", "outline"]
+from envs.tissue.kernels import ENTRY_TIE
+
+__all__ = ["blade_core", "half_blade_core", "signed_distance", "entry_face", "outline"]
 
 _TOP = -1.0  # m, top of the (semi-infinite) blade in its local frame
 
@@ -74,12 +76,24 @@ def half_blade_core(verts: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float,
-                    curvature: bool = False):
+                    curvature: bool = False, entry: NDArray[np.float64] | None = None):
     """Signed distance (m) of points ``p`` (n, 2), in the local frame, to the blade, and the outward
     unit normal (n, 2) at the closest point. Negative distance = inside (penetration).
 
     With ``curvature`` also returns kappa (n,), 1/m: d normal / d p = kappa t t^T (t the unit
-    tangent); nonzero where the closest core feature is a vertex (rounded edge or corner)."""
+    tangent); nonzero where the closest core feature is a vertex (rounded edge or corner).
+
+    ``entry`` (n, 2): where each point was before it entered the blade (a contact node's stick
+    anchor, or its previous position relative to the blade). For a sharp blade (r = 0) a point
+    inside it then belongs to the face it entered through (:func:`entry_face`) instead of the
+    nearest face: its distance is that face's (negative) line distance, its normal that face's.
+    Why: at a sharp corner the nearest face of a point just inside flips from the entry face to
+    the other face within a penetration's distance of the vertex; a flat punch's nodes under
+    its corners (|y| = b/2) entered through the bottom but are nearer the flank, whose normal
+    pushed them sideways (they ended at u_z = 0.77 of the punch's travel, carrying lateral force
+    only: the punch acted one element narrower, its force 6% low on the pressing mesh). With a
+    rounded blade (r > 0) the offset surface is smooth and a point inside the core has
+    penetrated deeper than r: the nearest face stays."""
     a = verts
     b = np.roll(verts, -1, axis=0)
     e = b - a  # (M, 2)
@@ -97,6 +111,8 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
     dmin = dist[idx, k]
     inside = np.all(line <= 0.0, axis=1)
     kin = np.argmax(line, axis=1)
+    if entry is not None and r == 0.0:
+        kin = np.where(inside, entry_face(entry, verts, nrm), kin)
     sd = np.where(inside, line[idx, kin], dmin)
     with np.errstate(invalid="ignore", divide="ignore"):
         n_out = diff[idx, k] / dmin[:, None]
@@ -107,6 +123,21 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
     at_vertex = (~inside) & ((tk <= 0.0) | (tk >= 1.0))
     kappa = np.where(at_vertex, 1.0 / np.maximum(dmin, 1e-9), 0.0)
     return sd - r, n_out, kappa
+
+
+def entry_face(entry: NDArray[np.float64], verts: NDArray[np.float64],
+               nrm: NDArray[np.float64]) -> NDArray[np.int64]:
+    """(n,) index of the face of the polygon ``verts`` (edge normals ``nrm`` (M, 2)) through which
+    a point entered it from ``entry`` (n, 2): the face whose line ``entry`` lies farthest outside
+    of (at a point outside, the face it faces: in a face's region that face, in a vertex's region
+    the face whose normal is nearer the direction from the vertex). Where two faces tie to
+    ``ENTRY_TIE`` (``entry`` at their vertex, e.g. a node under a punch's corner that touches
+    it at the start), the face facing deeper into the material (the larger normal z component:
+    a blade meets the tissue moving down), so the node at the end of a flat bottom belongs to
+    the bottom, not to the flank. Semantics of the compiled ``kernels._entry_face``."""
+    line_e = np.einsum("nmk,mk->nm", entry[:, None, :] - verts[None, :, :], nrm)
+    near = line_e >= line_e.max(axis=1, keepdims=True) - ENTRY_TIE
+    return np.argmax(np.where(near, nrm[None, :, 1], -np.inf), axis=1)
 
 
 def outline(verts: NDArray[np.float64], r: float, n_arc: int = 12, top: float = -0.02

@@ -86,7 +86,8 @@ def nodal_forces(X, u, blade_pos, verts, r, anchors, kn, kt, mu, want_jac=True):
     """
     m = X.shape[0]
     p2 = X + u[:, :2]
-    gap, n2, kappa = signed_distance(p2 - blade_pos[:2], verts, r, curvature=True)
+    gap, n2, kappa = signed_distance(p2 - blade_pos[:2], verts, r, curvature=True,
+                                     entry=anchors[:, :2])
     act = gap < 0.0
     pn = np.where(act, -kn * gap, 0.0)
     n3 = np.zeros((m, 3))

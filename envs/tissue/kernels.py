@@ -38,9 +38,26 @@ def edge_normals(verts: np.ndarray) -> np.ndarray:
     return np.column_stack([e[:, 1], -e[:, 0]]) / le[:, None]
 
 
+#: m, two faces whose lines a contact node's entry point (anchor) lies equally far outside of,
+#: to this, are tied (the point is at their vertex; see :func:`_entry_face`): round-off of the
+#: local coordinates (differences of positions ~1e-2 m, ~1e-18 m) is far below it
+ENTRY_TIE = 1e-12
+
+
 @kernel
 def _sd(py, pz, V, NR, r):
+    """Signed distance, outward normal (ny, nz) and curvature of one point (local frame): the
+    nearest face of a point inside (:func:`_sd_entry` without an entry point)."""
+    return _sd_entry(py, pz, 0.0, 0.0, False, V, NR, r)
+
+
+@kernel
+def _sd_entry(py, pz, y_in, z_in, entry, V, NR, r):
     """Signed distance, outward normal (ny, nz) and curvature of one point (local frame).
+
+    With ``entry`` (the point's entry point (y_in, z_in): a contact node's anchor) a point inside a
+    sharp blade (r = 0) belongs to the face it entered through (:func:`_entry_face`; semantics
+    of ``signed_distance(..., entry=)`` in :mod:`envs.tissue.blade`).
 
     ``NR`` holds the M edge normals of the polygon ``V``; a half model's obstacle adds one row
     (w, 0): the symmetry wall y >= w of the mirrored half. The obstacle is then the union of
@@ -52,7 +69,7 @@ def _sd(py, pz, V, NR, r):
     Without the wall a released cut-plane node that strayed past the plane below the edge slid
     away along that flat bottom."""
     M = V.shape[0]
-    g, ny, nz, kap = _sd_polygon(py, pz, V, NR, r)
+    g, ny, nz, kap = _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r)
     if NR.shape[0] == M or py <= NR[M, 0]:
         return g, ny, nz, kap
     w = NR[M, 0]
@@ -68,8 +85,30 @@ def _sd(py, pz, V, NR, r):
 
 
 @kernel
-def _sd_polygon(py, pz, V, NR, r):
-    """Signed distance, outward normal and curvature of one point to the rounded polygon V."""
+def _entry_face(y_in, z_in, V, NR, M):
+    """Index of the face of the polygon V (its first M rows of edge normals NR) through which a
+    point entered it from (y_in, z_in): the face whose line (y_in, z_in) lies farthest outside
+    of; among faces tied to ENTRY_TIE (a vertex), the one facing deepest into the material (the
+    largest normal z component). Semantics of :func:`envs.tissue.blade.entry_face`."""
+    best = -1e300
+    for k in range(M):
+        le = (y_in - V[k, 0]) * NR[k, 0] + (z_in - V[k, 1]) * NR[k, 1]
+        if le > best:
+            best = le
+    kin = 0
+    nz_max = -2.0
+    for k in range(M):
+        le = (y_in - V[k, 0]) * NR[k, 0] + (z_in - V[k, 1]) * NR[k, 1]
+        if le >= best - ENTRY_TIE and NR[k, 1] > nz_max:
+            nz_max = NR[k, 1]
+            kin = k
+    return kin
+
+
+@kernel
+def _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r):
+    """Signed distance, outward normal and curvature of one point to the rounded polygon V (for
+    ``entry``, ``r`` = 0 and a point inside: of the face it entered through from (y_in, z_in))."""
     M = V.shape[0]
     inside = True
     best = -1e300
@@ -108,6 +147,9 @@ def _sd_polygon(py, pz, V, NR, r):
             tmin = t
             kmin = k
     if inside:
+        if entry and r == 0.0:
+            kin = _entry_face(y_in, z_in, V, NR, M)
+            best = (py - V[kin, 0]) * NR[kin, 0] + (pz - V[kin, 1]) * NR[kin, 1]
         return best - r, NR[kin, 0], NR[kin, 1], 0.0
     if dmin < 1e-300:
         return -r, NR[kmin, 0], NR[kmin, 1], 0.0
@@ -135,7 +177,7 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
     for i in range(m):
         py = X[i, 0] + u[i, 0]
         pz = X[i, 1] + u[i, 1]
-        g, ny, nz, kap = _sd(py - bp[0], pz - bp[1], V, NR, r)
+        g, ny, nz, kap = _sd_entry(py - bp[0], pz - bp[1], anc[i, 0], anc[i, 1], True, V, NR, r)
         gap[i] = g
         nrm[i, 0] = ny
         nrm[i, 1] = nz

@@ -97,12 +97,13 @@ def _punch_sigma_zz(P, z, n=400):
 
 def test_indentation_stress_under_punch_matches_strip_load():
     """Flat punch (2b = 1 mm) pressed 20 um into a 40 b thick layer. sigma_zz on the axis at
-    depth z vs the rigid-punch half-space solution: within 2% at z ~ 2b and 1% at 3b, 4b, 6b
-    (the mesh (h = b/10) resolves the edge singularity only to ~1% at 2b; the finite layer and
-    width (40 b) change the stress by < 0.2% at these depths). Against the Stage I analytics
-    (uniform pressure on a long strip, a = 1000 b) the FE must approach it with depth (the two
-    pressure distributions differ by ~6% at 2b and ~1% at 6b, Saint-Venant): within 7% at 2b and
-    2% at 6b."""
+    depth z vs the rigid-punch half-space solution: within 1% at z ~ 2b, 3b, 4b, 6b (measured
+    -0.5 / -0.3 / -0.1 / +0.2%: the mesh (h = b/10) resolves the edge singularity to ~0.5% at 2b
+    once the nodes under the corners carry their share; the finite layer and width (40 b)
+    change the stress by < 0.2% at these depths). Against the Stage I analytics (uniform
+    pressure on a long strip, a = 1000 b) the FE must approach it with depth (the two pressure
+    distributions differ by 6.9% at 2b and 0.9% at 6b, Saint-Venant): within 8% at 2b and 2% at
+    6b (that difference plus the 1% above)."""
     h = 0.05e-3
     model = TissueModel(indentation_config(ELASTIC, h=h))
     for k in range(1, 5):
@@ -111,11 +112,11 @@ def test_indentation_stress_under_punch_matches_strip_load():
     assert P > 0 and res.n_contact >= 2 * B / h
     assert res.contact_length == pytest.approx(2 * B + h, rel=1e-9)  # tributary lengths of nodes
     assert abs(res.force_per_length[1]) < 1e-8 * P  # symmetric: no lateral force
-    tol = {2: 0.02, 3: 0.01, 4: 0.01, 6: 0.01}
+    tol = {2: 0.01, 3: 0.01, 4: 0.01, 6: 0.01}
     for m, tl in tol.items():
         z, fe = _axis_stress(model, m * B, h)
         assert fe == pytest.approx(_punch_sigma_zz(P, z), rel=tl)
-    for m, tl in ((2, 0.07), (6, 0.02)):
+    for m, tl in ((2, 0.08), (6, 0.02)):
         z, fe = _axis_stress(model, m * B, h)
         uniform = elastic_stress(np.array([[0.0, 0.0, z]]), 1000 * B, B, ELASTIC.nu0, p=P / (2 * B))
         assert fe == pytest.approx(float(uniform[0, 2]), rel=tl)
