@@ -3,6 +3,7 @@ items 5-7)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,9 @@ from envs.tissue.blade import blade_core, signed_distance
 from envs.tissue.contact import nodal_forces, solve_contact
 from envs.tissue.kernels import _lu_solve_small, contact_newton, edge_normals, gaps
 from envs.tissue.mesh import BONE, kerf_elements
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import study_punch_corner as punch_study  # noqa: E402
 
 ELASTIC = PronyMaterial(E_inf=6.9e5, nu0=0.45)
 B = 0.5e-3  # punch half-width, m
@@ -47,6 +51,42 @@ def test_blade_signed_distance_and_kernel_agree():
     # wedge: the lowest point is the pose point; edge radius 25 um
     v, r = blade_core("wedge", 30.0, 25e-6, 1e-3, 0, 0)
     assert signed_distance(np.array([[0.0, 1e-6]]), v, r)[0][0] == pytest.approx(1e-6, abs=1e-15)
+
+
+def test_a_node_inside_a_sharp_blade_belongs_to_its_entry_face():
+    """Sharp flat punch (r = 0), 0.5 mm wide, corner at y = -0.25 mm. A node under the corner
+    that entered from below (its anchor at the corner itself, or 1 um below it) belongs to the
+    bottom even where the flank is nearer (0.1 um vs 5 um): gap = -5 um along +z. A node beside
+    the flank that entered sideways (anchor 1 um left of it, 50 um up) belongs to the flank
+    although the bottom is nearer. The NumPy and the compiled law agree (forces to round-off),
+    and the Jacobian is the flat face's (finite differences), the entry face fixed by the
+    anchor."""
+    v, r = blade_core("punch", 30.0, 0.0, 1e-3, 0.5e-3, 0.0)
+    c = 0.25e-3
+    X = np.array([[-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 2e-7, -3e-6]])
+    u = np.zeros((4, 3))
+    bp = np.zeros(3)
+    anc = np.array([[-c, 0.0, 0.0], [-c, 1e-6, 0.0], [-c - 1e-6, -5e-5, 0.0], [-c - 1e-6, -5e-5, 0.0]])
+    kn = np.full(4, 1e10)
+    f, J, gap, n2, *_ = nodal_forces(X, u, bp, v, r, anc, kn, 0.1 * kn, 0.3)
+    assert np.allclose(n2, [[0, 1], [0, 1], [-1, 0], [-1, 0]])
+    assert np.allclose(gap, [-5e-6, -5e-6, -1e-7, -2e-7], rtol=1e-9, atol=0)
+    # without the entry point, the nearest face: the flank
+    assert np.allclose(signed_distance(X, v, r)[1], [[-1, 0]] * 4)
+    from envs.tissue.kernels import _forces
+    fk, jk = np.zeros((4, 3)), np.zeros((4, 3, 3))
+    _forces(X, u, bp, v, edge_normals(v), r, anc, kn, 0.1 * kn, 0.3, fk, jk, np.zeros(4),
+            np.zeros((4, 2)), np.zeros((4, 3)), np.zeros(4), np.zeros(4, dtype=bool))
+    assert np.allclose(fk, f, rtol=1e-12, atol=1e-12 * np.abs(f).max())
+    assert np.allclose(jk, J, rtol=1e-10, atol=1e-10 * np.abs(J).max())
+    h = 1e-12  # well inside the face's region: the law is smooth there
+    Jn = np.zeros_like(J)
+    for k in range(3):
+        du = np.zeros_like(u)
+        du[:, k] = h
+        Jn[:, :, k] = (nodal_forces(X, u + du, bp, v, r, anc, kn, 0.1 * kn, 0.3)[0]
+                       - nodal_forces(X, u - du, bp, v, r, anc, kn, 0.1 * kn, 0.3)[0]) / (2 * h)
+    assert np.abs(J - Jn).max() < 1e-6 * np.abs(Jn).max()
 
 
 def test_contact_law_jacobian_matches_finite_differences():
@@ -120,6 +160,26 @@ def test_indentation_stress_under_punch_matches_strip_load():
         z, fe = _axis_stress(model, m * B, h)
         uniform = elastic_stress(np.array([[0.0, 0.0, z]]), 1000 * B, B, ELASTIC.nu0, p=P / (2 * B))
         assert fe == pytest.approx(float(uniform[0, 2]), rel=tl)
+
+
+#: N/m, the converged force of the sharp punch of punch_study at its TIMES (0.25 s ... 1000 s):
+#: first-order Richardson from the pressing default mesh's nested refinements to h_cut / 8
+#: (`python benchmarks/study_punch_corner.py`; the observed order, 1.17, gives values 0.03%
+#: higher, and the punch prescribed as displacements instead of contact extrapolates to these
+#: within 1e-5)
+SHARP_PUNCH_FORCE = (11.9976, 23.9692, 47.8361, 47.4376, 46.3639, 44.9164, 41.7273, 38.9824,
+                     36.0052, 32.9057)
+
+
+def test_sharp_punch_force_on_the_pressing_mesh():
+    """Issue 17: a sharp frictionless flat punch 0.5 mm wide pressed 0.1 mm into the default
+    tissue layer in 1 s and held to 1000 s, on the pressing default mesh (pressing_config(),
+    h_cut = 0.05 mm), against the converged force SHARP_PUNCH_FORCE: within 1.5% (the issue's
+    bound) at all ten times, and from above (measured +1.28 .. +1.30%; the punch prescribed as
+    displacements on the same mesh: +1.30%). Before the nodes under the corners belonged to the
+    bottom face (they were pushed sideways by the flank) it was -5.8 .. -6.1%, from below."""
+    err = punch_study.punch_history(0) / np.array(SHARP_PUNCH_FORCE) - 1.0
+    assert np.all(err > 0.0) and np.all(err < 0.015)
 
 
 def test_held_indentation_force_relaxes_as_viscoelastic_solution():
