@@ -85,14 +85,20 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
 
     ``entry`` (n, 2): where each point was before it entered the blade (a contact node's stick
     anchor, or its previous position relative to the blade). For a sharp blade (r = 0) a point
-    inside it then belongs to the face it entered through (:func:`entry_face`) instead of the
-    nearest face: its distance is that face's (negative) line distance, its normal that face's.
-    Why: at a sharp corner the nearest face of a point just inside flips from the entry face to
-    the other face within a penetration's distance of the vertex; a flat punch's nodes under
-    its corners (|y| = b/2) entered through the bottom but are nearer the flank, whose normal
-    pushed them sideways (they ended at u_z = 0.77 of the punch's travel, carrying lateral force
-    only: the punch acted one element narrower, its force 6% low on the pressing mesh). With a
-    rounded blade (r > 0) the offset surface is smooth and a point inside the core has
+    whose entry point lies on a face (:func:`entry_face`: the face it entered through, the
+    entry point's projection within the face's ends) then meets that face's half-plane: its
+    distance is the face's line distance wherever that is <= 0 (inside the blade, or beyond the
+    face's end past a corner), its normal the face's, its curvature 0; elsewhere the distance to
+    the blade as without ``entry``. Why: at a sharp corner the nearest face of a point just
+    inside flips from the entry face to the other face within a penetration's distance of the
+    vertex; a flat punch's nodes under its corners (|y| = b/2) entered through the bottom but
+    are nearer the flank, whose normal pushed them sideways (they ended at u_z = 0.77 of the
+    punch's travel carrying lateral force only: the punch acted one element narrower, its force
+    6% low on the pressing mesh). The half-plane, not the face's part inside the blade: such a
+    node, held by friction at the corner, moved a round-off past it and out of contact and
+    back (its force jumps there), and the contact iteration cycled. A contact node's face is
+    fixed by its anchor for the step, so its law is smooth in its position within the step.
+    With a rounded blade (r > 0) the offset surface is smooth and a point inside the core has
     penetrated deeper than r: the nearest face stays."""
     a = verts
     b = np.roll(verts, -1, axis=0)
@@ -111,16 +117,22 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
     dmin = dist[idx, k]
     inside = np.all(line <= 0.0, axis=1)
     kin = np.argmax(line, axis=1)
-    if entry is not None and r == 0.0:
-        kin = np.where(inside, entry_face(entry, verts, nrm), kin)
     sd = np.where(inside, line[idx, kin], dmin)
     with np.errstate(invalid="ignore", divide="ignore"):
         n_out = diff[idx, k] / dmin[:, None]
     n_out = np.where(inside[:, None] | (dmin[:, None] < 1e-300), nrm[kin], n_out)
+    held = np.zeros(p.shape[0], dtype=bool)
+    if entry is not None and r == 0.0:
+        ka = entry_face(entry, verts, nrm)
+        on = ka >= 0
+        la = line[idx, np.maximum(ka, 0)]
+        held = on & (la <= 0.0)
+        sd = np.where(held, la, sd)
+        n_out = np.where(held[:, None], nrm[np.maximum(ka, 0)], n_out)
     if not curvature:
         return sd - r, n_out
     tk = t[idx, k]
-    at_vertex = (~inside) & ((tk <= 0.0) | (tk >= 1.0))
+    at_vertex = (~inside) & (~held) & ((tk <= 0.0) | (tk >= 1.0))
     kappa = np.where(at_vertex, 1.0 / np.maximum(dmin, 1e-9), 0.0)
     return sd - r, n_out, kappa
 
@@ -128,16 +140,22 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
 def entry_face(entry: NDArray[np.float64], verts: NDArray[np.float64],
                nrm: NDArray[np.float64]) -> NDArray[np.int64]:
     """(n,) index of the face of the polygon ``verts`` (edge normals ``nrm`` (M, 2)) through which
-    a point entered it from ``entry`` (n, 2): the face whose line ``entry`` lies farthest outside
-    of (at a point outside, the face it faces: in a face's region that face, in a vertex's region
-    the face whose normal is nearer the direction from the vertex). Where two faces tie to
-    ``ENTRY_TIE`` (``entry`` at their vertex, e.g. a node under a punch's corner that touches
-    it at the start), the face facing deeper into the material (the larger normal z component:
-    a blade meets the tissue moving down), so the node at the end of a flat bottom belongs to
-    the bottom, not to the flank. Semantics of the compiled ``kernels._entry_face``."""
+    a point entered it from ``entry`` (n, 2), or -1 where ``entry`` lies beyond that face's ends.
+    The face is the one whose line ``entry`` lies farthest outside of (at a point outside, the
+    face it faces; in a vertex's region the face whose normal is nearer the direction from the
+    vertex; at a point inside, the nearest face). Where two faces tie to ``ENTRY_TIE`` (``entry``
+    at their vertex: a node under a punch's corner that touches it at the start), the face
+    facing deeper into the material (the larger normal z component: a blade meets the tissue
+    moving down), so that the node at the end of a flat bottom belongs to the bottom, not to the
+    flank; ``entry``'s projection may pass a face's end by ENTRY_TIE too. Semantics of the
+    compiled ``kernels._entry_face``."""
     line_e = np.einsum("nmk,mk->nm", entry[:, None, :] - verts[None, :, :], nrm)
     near = line_e >= line_e.max(axis=1, keepdims=True) - ENTRY_TIE
-    return np.argmax(np.where(near, nrm[None, :, 1], -np.inf), axis=1)
+    ka = np.argmax(np.where(near, nrm[None, :, 1], -np.inf), axis=1)
+    e = np.roll(verts, -1, axis=0) - verts
+    le = np.linalg.norm(e, axis=1)
+    along = np.einsum("nk,nk->n", entry - verts[ka], e[ka]) / le[ka]
+    return np.where((along >= -ENTRY_TIE) & (along <= le[ka] + ENTRY_TIE), ka, -1)
 
 
 def outline(verts: NDArray[np.float64], r: float, n_arc: int = 12, top: float = -0.02

@@ -55,9 +55,9 @@ def _sd(py, pz, V, NR, r):
 def _sd_entry(py, pz, y_in, z_in, entry, V, NR, r):
     """Signed distance, outward normal (ny, nz) and curvature of one point (local frame).
 
-    With ``entry`` (the point's entry point (y_in, z_in): a contact node's anchor) a point inside a
-    sharp blade (r = 0) belongs to the face it entered through (:func:`_entry_face`; semantics
-    of ``signed_distance(..., entry=)`` in :mod:`envs.tissue.blade`).
+    With ``entry`` (the point's entry point (y_in, z_in): a contact node's anchor) a point of a
+    sharp blade (r = 0) that entered through a face (:func:`_entry_face`) meets that face's
+    half-plane (semantics of ``signed_distance(..., entry=)`` in :mod:`envs.tissue.blade`).
 
     ``NR`` holds the M edge normals of the polygon ``V``; a half model's obstacle adds one row
     (w, 0): the symmetry wall y >= w of the mirrored half. The obstacle is then the union of
@@ -87,9 +87,11 @@ def _sd_entry(py, pz, y_in, z_in, entry, V, NR, r):
 @kernel
 def _entry_face(y_in, z_in, V, NR, M):
     """Index of the face of the polygon V (its first M rows of edge normals NR) through which a
-    point entered it from (y_in, z_in): the face whose line (y_in, z_in) lies farthest outside
-    of; among faces tied to ENTRY_TIE (a vertex), the one facing deepest into the material (the
-    largest normal z component). Semantics of :func:`envs.tissue.blade.entry_face`."""
+    point entered it from (y_in, z_in), or -1 where (y_in, z_in) lies beyond that face's ends:
+    the face whose line (y_in, z_in) lies farthest outside of; among faces tied to ENTRY_TIE (a
+    vertex), the one facing deepest into the material (the largest normal z component); the
+    projection may pass the face's ends by ENTRY_TIE. Semantics of
+    :func:`envs.tissue.blade.entry_face`."""
     best = -1e300
     for k in range(M):
         le = (y_in - V[k, 0]) * NR[k, 0] + (z_in - V[k, 1]) * NR[k, 1]
@@ -102,13 +104,21 @@ def _entry_face(y_in, z_in, V, NR, M):
         if le >= best - ENTRY_TIE and NR[k, 1] > nz_max:
             nz_max = NR[k, 1]
             kin = k
+    k1 = kin + 1 if kin + 1 < M else 0
+    ey = V[k1, 0] - V[kin, 0]
+    ez = V[k1, 1] - V[kin, 1]
+    length = np.sqrt(ey * ey + ez * ez)
+    along = ((y_in - V[kin, 0]) * ey + (z_in - V[kin, 1]) * ez) / length
+    if along < -ENTRY_TIE or along > length + ENTRY_TIE:
+        return -1
     return kin
 
 
 @kernel
 def _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r):
-    """Signed distance, outward normal and curvature of one point to the rounded polygon V (for
-    ``entry``, ``r`` = 0 and a point inside: of the face it entered through from (y_in, z_in))."""
+    """Signed distance, outward normal and curvature of one point to the rounded polygon V (with
+    ``entry`` and ``r`` = 0: to the half-plane of the face it entered through from
+    (y_in, z_in) where that distance is <= 0, see :func:`_sd_entry`)."""
     M = V.shape[0]
     inside = True
     best = -1e300
@@ -146,10 +156,13 @@ def _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r):
             cz = qz
             tmin = t
             kmin = k
+    if entry and r == 0.0:
+        ka = _entry_face(y_in, z_in, V, NR, M)
+        if ka >= 0:
+            la = (py - V[ka, 0]) * NR[ka, 0] + (pz - V[ka, 1]) * NR[ka, 1]
+            if la <= 0.0:
+                return la, NR[ka, 0], NR[ka, 1], 0.0
     if inside:
-        if entry and r == 0.0:
-            kin = _entry_face(y_in, z_in, V, NR, M)
-            best = (py - V[kin, 0]) * NR[kin, 0] + (pz - V[kin, 1]) * NR[kin, 1]
         return best - r, NR[kin, 0], NR[kin, 1], 0.0
     if dmin < 1e-300:
         return -r, NR[kmin, 0], NR[kmin, 1], 0.0

@@ -53,33 +53,38 @@ def test_blade_signed_distance_and_kernel_agree():
     assert signed_distance(np.array([[0.0, 1e-6]]), v, r)[0][0] == pytest.approx(1e-6, abs=1e-15)
 
 
-def test_a_node_inside_a_sharp_blade_belongs_to_its_entry_face():
-    """Sharp flat punch (r = 0), 0.5 mm wide, corner at y = -0.25 mm. A node under the corner
-    that entered from below (its anchor at the corner itself, or 1 um below it) belongs to the
-    bottom even where the flank is nearer (0.1 um vs 5 um): gap = -5 um along +z. A node beside
-    the flank that entered sideways (anchor 1 um left of it, 50 um up) belongs to the flank
-    although the bottom is nearer. The NumPy and the compiled law agree (forces to round-off),
-    and the Jacobian is the flat face's (finite differences), the entry face fixed by the
-    anchor."""
+def test_a_node_of_a_sharp_blade_meets_its_entry_face():
+    """Sharp flat punch (r = 0), 0.5 mm wide, corner at y = -c = -0.25 mm. A node under the
+    corner that entered from below (its anchor at the corner itself, or 1 um below it) meets the
+    bottom even where the flank is nearer (0.1 um vs 5 um): gap = -5 um along +z; so does one
+    a round-off (1 nm) past the corner (the bottom's half-plane: held there by friction, it
+    must not drop out of contact). A node beside the flank that entered sideways (anchor 1 um
+    left of it, 50 um up) meets the flank although the bottom is nearer. A node whose anchor is
+    beyond the corner (1 um left of it and 1 um below) is outside the blade when 1 nm past the
+    corner (the blade's own distance). The NumPy and the compiled law agree (forces to
+    round-off), and the Jacobian is the flat face's (finite differences)."""
     v, r = blade_core("punch", 30.0, 0.0, 1e-3, 0.5e-3, 0.0)
     c = 0.25e-3
-    X = np.array([[-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 2e-7, -3e-6]])
-    u = np.zeros((4, 3))
+    X = np.array([[-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 1e-7, -5e-6], [-c + 2e-7, -3e-6],
+                  [-c - 1e-9, -5e-6], [-c - 1e-9, -5e-6]])
+    m = X.shape[0]
+    u = np.zeros((m, 3))
     bp = np.zeros(3)
-    anc = np.array([[-c, 0.0, 0.0], [-c, 1e-6, 0.0], [-c - 1e-6, -5e-5, 0.0], [-c - 1e-6, -5e-5, 0.0]])
-    kn = np.full(4, 1e10)
+    anc = np.array([[-c, 0.0, 0.0], [-c, 1e-6, 0.0], [-c - 1e-6, -5e-5, 0.0],
+                    [-c - 1e-6, -5e-5, 0.0], [-c, 0.0, 0.0], [-c - 1e-6, 1e-6, 0.0]])
+    kn = np.full(m, 1e10)
     f, J, gap, n2, *_ = nodal_forces(X, u, bp, v, r, anc, kn, 0.1 * kn, 0.3)
-    assert np.allclose(n2, [[0, 1], [0, 1], [-1, 0], [-1, 0]])
-    assert np.allclose(gap, [-5e-6, -5e-6, -1e-7, -2e-7], rtol=1e-9, atol=0)
+    assert np.allclose(n2, [[0, 1], [0, 1], [-1, 0], [-1, 0], [0, 1], [-1, 0]])
+    assert np.allclose(gap, [-5e-6, -5e-6, -1e-7, -2e-7, -5e-6, 1e-9], rtol=1e-6, atol=0)
     # without the entry point, the nearest face: the flank
-    assert np.allclose(signed_distance(X, v, r)[1], [[-1, 0]] * 4)
+    assert np.allclose(signed_distance(X, v, r)[1], [[-1, 0]] * m)
     from envs.tissue.kernels import _forces
-    fk, jk = np.zeros((4, 3)), np.zeros((4, 3, 3))
-    _forces(X, u, bp, v, edge_normals(v), r, anc, kn, 0.1 * kn, 0.3, fk, jk, np.zeros(4),
-            np.zeros((4, 2)), np.zeros((4, 3)), np.zeros(4), np.zeros(4, dtype=bool))
+    fk, jk = np.zeros((m, 3)), np.zeros((m, 3, 3))
+    _forces(X, u, bp, v, edge_normals(v), r, anc, kn, 0.1 * kn, 0.3, fk, jk, np.zeros(m),
+            np.zeros((m, 2)), np.zeros((m, 3)), np.zeros(m), np.zeros(m, dtype=bool))
     assert np.allclose(fk, f, rtol=1e-12, atol=1e-12 * np.abs(f).max())
     assert np.allclose(jk, J, rtol=1e-10, atol=1e-10 * np.abs(J).max())
-    h = 1e-12  # well inside the face's region: the law is smooth there
+    h = 1e-12  # below every distance to a switch of the law (1 nm): it is smooth there
     Jn = np.zeros_like(J)
     for k in range(3):
         du = np.zeros_like(u)
