@@ -282,8 +282,9 @@ class TissueConfig:
 # The pressing/sliding mesh (no cutting): tissue rows grown x1.25 with depth from h_cut at the
 # surface and a fine band +-1.2 mm (a 2 mm punch plus 4 elements of 0.05 mm each side).
 PRESSING_GRADING = dict(tissue_growth=1.25, band_halfwidth=1.2e-3)
-# The coarsest such mesh whose punch force is within 2 % of the finest graded mesh (0.025 mm) over
-# the press-slide benchmark (docs/fe_core.md section 8), m.
+# The coarsest such mesh that holds a sharp 0.5 mm punch's force within 1.5 % of its converged
+# value (+1.3 %, first order in h; docs/fe_core.md section 4), m. (The press-slide benchmark's
+# 2 mm punch is within 2 % of the finest graded mesh from h_cut = 0.2 mm on: section 8.)
 PRESSING_H_CUT = 0.05e-3
 
 
