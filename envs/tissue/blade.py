@@ -12,7 +12,8 @@ Each shape is a convex "core" polygon offset (Minkowski sum) by a disc of radius
   * punch: flat bottom of width b with corner radius r_c (0 = sharp); core = rectangle of
     half-width b/2 - r_c with its bottom at z = -r_c.
 The signed distance of a point is negative inside the blade; the normal is the outward unit
-normal of the blade at the closest surface point.
+normal of the blade at the closest surface point (for a contact node of a sharp blade, given
+where it entered: the normal of the face it entered through, :func:`signed_distance`).
 """
 
 from __future__ import annotations

@@ -81,8 +81,9 @@ def nodal_forces(X, u, blade_pos, verts, r, anchors, kn, kt, mu, want_jac=True):
     """Penalty contact forces (m, 3) on the nodes and their Jacobian (m, 3, 3) d f / d u.
 
     X : (m, 2) reference (y, z). u : (m, 3). blade_pos : (3,) blade (y, z, x) position.
-    anchors : (m, 3) stick anchors relative to the blade. kn, kt : (m,) N/m^2 (already times the
-    tributary length). Returns (f, jac, gap, normal, s_T, pn, slip).
+    anchors : (m, 3) stick anchors relative to the blade (their (y, z) are also the nodes' entry
+    points: a sharp blade's face, ``signed_distance(..., entry=)``). kn, kt : (m,) N/m^2 (already
+    times the tributary length). Returns (f, jac, gap, normal, s_T, pn, slip).
     """
     m = X.shape[0]
     p2 = X + u[:, :2]

@@ -38,9 +38,10 @@ def edge_normals(verts: np.ndarray) -> np.ndarray:
     return np.column_stack([e[:, 1], -e[:, 0]]) / le[:, None]
 
 
-#: m, two faces whose lines a contact node's entry point (anchor) lies equally far outside of,
-#: to this, are tied (the point is at their vertex; see :func:`_entry_face`): round-off of the
-#: local coordinates (differences of positions ~1e-2 m, ~1e-18 m) is far below it
+#: m, the tolerance of :func:`_entry_face`: faces whose lines a contact node's anchor lies
+#: equally far outside of to within it are tied (the anchor is at their vertex), and the
+#: anchor's projection may pass a face's end by it; the round-off of the local coordinates
+#: (differences of positions ~1e-2 m: ~1e-18 m) is far below it
 ENTRY_TIE = 1e-12
 
 
