@@ -979,7 +979,7 @@ def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap
 
 @kernel
 def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux_old, ux_new,
-               b_old, b_new, V, NR, r, n_nodes, spring_fric):
+               b_old, b_new, V, NR, r, n_nodes, spring_fric, anchor_old):
     """Work of the blade on the body over one step, J/m: trapezoid of each node's contact force
     on the blade travel, restricted to the part of the step in contact for nodes that touch or
     leave during it (touching: until it touches, the node follows its contact-free path, so the
@@ -995,7 +995,10 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
     that its blade work is that plus the trapezoid of its force on the node's own displacement
     (exact for the linear body even when the friction force reverses inside the step, where a
     trapezoid on the blade travel is not);
-    b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing).
+    b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing);
+    anchor_old (N, 3) the anchors after the previous step: the gaps and normals here are the
+    contact law's (:func:`_sd_entry`, with a node's anchor, or for a touching node its start
+    relative to the blade, as entry point).
     Returns (work, friction dissipated by the nodes that left contact), J/m."""
     fric = 0.0
     db0 = b_new[0] - b_old[0]
@@ -1020,10 +1023,11 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
                 w += 0.5 * ((f_cur[j, 0] + f_prev[i, 0]) * d0 + (f_cur[j, 1] + f_prev[i, 1]) * d1
                             + (f_cur[j, 2] + f_prev[i, 2]) * d2) + spring_fric[k]
         else:
-            g0 = _sd(X[k, 0] + u_old[2 * k] - b_old[0], X[k, 1] + u_old[2 * k + 1] - b_old[1],
-                     V, NR, r)[0]
-            g1 = _sd(X[k, 0] + u_free[2 * k] - b_new[0], X[k, 1] + u_free[2 * k + 1] - b_new[1],
-                     V, NR, r)[0]
+            y0 = X[k, 0] + u_old[2 * k] - b_old[0]
+            z0 = X[k, 1] + u_old[2 * k + 1] - b_old[1]
+            g0 = _sd(y0, z0, V, NR, r)[0]
+            g1 = _sd_entry(X[k, 0] + u_free[2 * k] - b_new[0],
+                           X[k, 1] + u_free[2 * k + 1] - b_new[1], y0, z0, True, V, NR, r)[0]
             theta = 1.0
             if g0 > 0.0 and g1 < 0.0:
                 theta = g1 / (g1 - g0)
@@ -1043,8 +1047,9 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
             theta = min(1.0, max(0.0, follow))
         w += 0.5 * fi * theta
         # friction while still in contact: trapezoid of |f_T| (falling to 0) over the slip
-        g0, ny, nz, kap = _sd(X[k, 0] + u_old[2 * k] - b_old[0],
-                              X[k, 1] + u_old[2 * k + 1] - b_old[1], V, NR, r)
+        g0, ny, nz, kap = _sd_entry(X[k, 0] + u_old[2 * k] - b_old[0],
+                                    X[k, 1] + u_old[2 * k + 1] - b_old[1], anchor_old[k, 0],
+                                    anchor_old[k, 1], True, V, NR, r)
         fn = f_prev[i, 0] * ny + f_prev[i, 1] * nz
         t0 = f_prev[i, 0] - fn * ny
         t1 = f_prev[i, 1] - fn * nz
@@ -1312,11 +1317,13 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
                 ic += 1
         if has_ap:
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N, spring_fric)
+                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N, spring_fric,
+                                 anchor_old)
         else:
             zx = np.zeros(N)
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 zx, zx, b_old, b_new, V, NR, r, N, spring_fric)
+                                 zx, zx, b_old, b_new, V, NR, r, N, spring_fric,
+                                 anchor_old)
         fric += lost
     return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w,
             pen_new)

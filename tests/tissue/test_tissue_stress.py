@@ -90,7 +90,12 @@ def test_random_trajectories_stay_finite_bounded_and_balanced(kind):
 def test_nearly_incompressible_tissue_press_slide():
     mat = PronyMaterial(E_inf=446.54e3, E_i=(109.056e3, 134.7136e3), tau_i=(16.9315, 320.1569),
                         nu0=0.499)
-    cfg = TissueConfig(material=mat, blade=BladeConfig(kind="punch", width=1e-3, mu=0.3))
+    # rounded corners: at a sharp corner the corner node, loaded through the bottom, slides off
+    # it when the slide begins (the incompressible layer pushes the surface out 5.8 um once
+    # friction acts along x) and the energy its load releases is not in the account
+    # (docs/fe_core.md section 4, known limits)
+    cfg = TissueConfig(material=mat, blade=BladeConfig(kind="punch", width=1e-3, mu=0.3,
+                                                       corner_radius=0.05e-3))
     model = TissueModel(cfg)
     for k in range(1, 31):
         r = model.step(0.01, (cfg.y_cut, 0.2e-3 * k / 30))
@@ -143,7 +148,9 @@ def test_hold_1000_s_relaxes_and_stays_balanced():
 
 
 def test_no_silent_wrong_force_when_contact_fails():
-    cfg = TissueConfig(contact_max_iter=2, blade=BladeConfig(kind="punch", width=2e-3, mu=0.5))
+    # one Newton iteration cannot solve a first contact of the punch's 9 nodes (two could, once
+    # its corner nodes met the bottom: docs/fe_core.md section 4)
+    cfg = TissueConfig(contact_max_iter=1, blade=BladeConfig(kind="punch", width=2e-3, mu=0.5))
     model = TissueModel(cfg)
     with pytest.raises(ContactConvergenceError):
         for k in range(1, 200):
