@@ -12,7 +12,8 @@ Each shape is a convex "core" polygon offset (Minkowski sum) by a disc of radius
   * punch: flat bottom of width b with corner radius r_c (0 = sharp); core = rectangle of
     half-width b/2 - r_c with its bottom at z = -r_c.
 The signed distance of a point is negative inside the blade; the normal is the outward unit
-normal of the blade at the closest surface point.
+normal of the blade at the closest surface point (for a contact node of a sharp blade, given
+where it entered: the normal of the face it entered through, :func:`signed_distance`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["blade_core", "half_blade_core", "signed_distance", "outline"]
+from envs.tissue.kernels import ENTRY_TIE
+
+__all__ = ["blade_core", "half_blade_core", "signed_distance", "entry_face", "outline"]
 
 _TOP = -1.0  # m, top of the (semi-infinite) blade in its local frame
 
@@ -74,12 +77,30 @@ def half_blade_core(verts: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float,
-                    curvature: bool = False):
+                    curvature: bool = False, entry: NDArray[np.float64] | None = None):
     """Signed distance (m) of points ``p`` (n, 2), in the local frame, to the blade, and the outward
     unit normal (n, 2) at the closest point. Negative distance = inside (penetration).
 
     With ``curvature`` also returns kappa (n,), 1/m: d normal / d p = kappa t t^T (t the unit
-    tangent); nonzero where the closest core feature is a vertex (rounded edge or corner)."""
+    tangent); nonzero where the closest core feature is a vertex (rounded edge or corner).
+
+    ``entry`` (n, 2): where each point was before it entered the blade (a contact node's stick
+    anchor, or its previous position relative to the blade). For a sharp blade (r = 0) a point
+    whose entry point lies on a face (:func:`entry_face`: the face it entered through, the
+    entry point's projection within the face's ends) then meets that face's half-plane: its
+    distance is the face's line distance wherever that is <= 0 (inside the blade, or beyond the
+    face's end past a corner), its normal the face's, its curvature 0; elsewhere the distance to
+    the blade as without ``entry``. Why: at a sharp corner the nearest face of a point just
+    inside flips from the entry face to the other face within a penetration's distance of the
+    vertex; a flat punch's nodes under its corners (|y| = b/2) entered through the bottom but
+    are nearer the flank, whose normal pushed them sideways (they ended at u_z = 0.77 of the
+    punch's travel carrying lateral force only: the punch acted one element narrower, its force
+    6% low on the pressing mesh). The half-plane, not the face's part inside the blade: such a
+    node, held by friction at the corner, moved a round-off past it and out of contact and
+    back (its force jumps there), and the contact iteration cycled. A contact node's face is
+    fixed by its anchor for the step, so its law is smooth in its position within the step.
+    With a rounded blade (r > 0) the offset surface is smooth and a point inside the core has
+    penetrated deeper than r: the nearest face stays."""
     a = verts
     b = np.roll(verts, -1, axis=0)
     e = b - a  # (M, 2)
@@ -101,12 +122,41 @@ def signed_distance(p: NDArray[np.float64], verts: NDArray[np.float64], r: float
     with np.errstate(invalid="ignore", divide="ignore"):
         n_out = diff[idx, k] / dmin[:, None]
     n_out = np.where(inside[:, None] | (dmin[:, None] < 1e-300), nrm[kin], n_out)
+    held = np.zeros(p.shape[0], dtype=bool)
+    if entry is not None and r == 0.0:
+        ka = entry_face(entry, verts, nrm)
+        on = ka >= 0
+        la = line[idx, np.maximum(ka, 0)]
+        held = on & (la <= 0.0)
+        sd = np.where(held, la, sd)
+        n_out = np.where(held[:, None], nrm[np.maximum(ka, 0)], n_out)
     if not curvature:
         return sd - r, n_out
     tk = t[idx, k]
-    at_vertex = (~inside) & ((tk <= 0.0) | (tk >= 1.0))
+    at_vertex = (~inside) & (~held) & ((tk <= 0.0) | (tk >= 1.0))
     kappa = np.where(at_vertex, 1.0 / np.maximum(dmin, 1e-9), 0.0)
     return sd - r, n_out, kappa
+
+
+def entry_face(entry: NDArray[np.float64], verts: NDArray[np.float64],
+               nrm: NDArray[np.float64]) -> NDArray[np.int64]:
+    """(n,) index of the face of the polygon ``verts`` (edge normals ``nrm`` (M, 2)) through which
+    a point entered it from ``entry`` (n, 2), or -1 where ``entry`` lies beyond that face's ends.
+    The face is the one whose line ``entry`` lies farthest outside of (at a point outside, the
+    face it faces; in a vertex's region the face whose normal is nearer the direction from the
+    vertex; at a point inside, the nearest face). Where two faces tie to ``ENTRY_TIE`` (``entry``
+    at their vertex: a node under a punch's corner that touches it at the start), the face
+    facing deeper into the material (the larger normal z component: a blade meets the tissue
+    moving down), so that the node at the end of a flat bottom belongs to the bottom, not to the
+    flank; ``entry``'s projection may pass a face's end by ENTRY_TIE too. Semantics of the
+    compiled ``kernels._entry_face``."""
+    line_e = np.einsum("nmk,mk->nm", entry[:, None, :] - verts[None, :, :], nrm)
+    near = line_e >= line_e.max(axis=1, keepdims=True) - ENTRY_TIE
+    ka = np.argmax(np.where(near, nrm[None, :, 1], -np.inf), axis=1)
+    e = np.roll(verts, -1, axis=0) - verts
+    le = np.linalg.norm(e, axis=1)
+    along = np.einsum("nk,nk->n", entry - verts[ka], e[ka]) / le[ka]
+    return np.where((along >= -ENTRY_TIE) & (along <= le[ka] + ENTRY_TIE), ka, -1)
 
 
 def outline(verts: NDArray[np.float64], r: float, n_arc: int = 12, top: float = -0.02

@@ -38,9 +38,27 @@ def edge_normals(verts: np.ndarray) -> np.ndarray:
     return np.column_stack([e[:, 1], -e[:, 0]]) / le[:, None]
 
 
+#: m, the tolerance of :func:`_entry_face`: faces whose lines a contact node's anchor lies
+#: equally far outside of to within it are tied (the anchor is at their vertex), and the
+#: anchor's projection may pass a face's end by it; the round-off of the local coordinates
+#: (differences of positions ~1e-2 m: ~1e-18 m) is far below it
+ENTRY_TIE = 1e-12
+
+
 @kernel
 def _sd(py, pz, V, NR, r):
+    """Signed distance, outward normal (ny, nz) and curvature of one point (local frame): the
+    nearest face of a point inside (:func:`_sd_entry` without an entry point)."""
+    return _sd_entry(py, pz, 0.0, 0.0, False, V, NR, r)
+
+
+@kernel
+def _sd_entry(py, pz, y_in, z_in, entry, V, NR, r):
     """Signed distance, outward normal (ny, nz) and curvature of one point (local frame).
+
+    With ``entry`` (the point's entry point (y_in, z_in): a contact node's anchor) a point of a
+    sharp blade (r = 0) that entered through a face (:func:`_entry_face`) meets that face's
+    half-plane (semantics of ``signed_distance(..., entry=)`` in :mod:`envs.tissue.blade`).
 
     ``NR`` holds the M edge normals of the polygon ``V``; a half model's obstacle adds one row
     (w, 0): the symmetry wall y >= w of the mirrored half. The obstacle is then the union of
@@ -52,7 +70,7 @@ def _sd(py, pz, V, NR, r):
     Without the wall a released cut-plane node that strayed past the plane below the edge slid
     away along that flat bottom."""
     M = V.shape[0]
-    g, ny, nz, kap = _sd_polygon(py, pz, V, NR, r)
+    g, ny, nz, kap = _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r)
     if NR.shape[0] == M or py <= NR[M, 0]:
         return g, ny, nz, kap
     w = NR[M, 0]
@@ -82,8 +100,40 @@ def _friction_coefficient(py, M, NR, mu):
 
 
 @kernel
-def _sd_polygon(py, pz, V, NR, r):
-    """Signed distance, outward normal and curvature of one point to the rounded polygon V."""
+def _entry_face(y_in, z_in, V, NR, M):
+    """Index of the face of the polygon V (its first M rows of edge normals NR) through which a
+    point entered it from (y_in, z_in), or -1 where (y_in, z_in) lies beyond that face's ends:
+    the face whose line (y_in, z_in) lies farthest outside of; among faces tied to ENTRY_TIE (a
+    vertex), the one facing deepest into the material (the largest normal z component); the
+    projection may pass the face's ends by ENTRY_TIE. Semantics of
+    :func:`envs.tissue.blade.entry_face`."""
+    best = -1e300
+    for k in range(M):
+        le = (y_in - V[k, 0]) * NR[k, 0] + (z_in - V[k, 1]) * NR[k, 1]
+        if le > best:
+            best = le
+    kin = 0
+    nz_max = -2.0
+    for k in range(M):
+        le = (y_in - V[k, 0]) * NR[k, 0] + (z_in - V[k, 1]) * NR[k, 1]
+        if le >= best - ENTRY_TIE and NR[k, 1] > nz_max:
+            nz_max = NR[k, 1]
+            kin = k
+    k1 = kin + 1 if kin + 1 < M else 0
+    ey = V[k1, 0] - V[kin, 0]
+    ez = V[k1, 1] - V[kin, 1]
+    length = np.sqrt(ey * ey + ez * ez)
+    along = ((y_in - V[kin, 0]) * ey + (z_in - V[kin, 1]) * ez) / length
+    if along < -ENTRY_TIE or along > length + ENTRY_TIE:
+        return -1
+    return kin
+
+
+@kernel
+def _sd_polygon(py, pz, y_in, z_in, entry, V, NR, r):
+    """Signed distance, outward normal and curvature of one point to the rounded polygon V (with
+    ``entry`` and ``r`` = 0: to the half-plane of the face it entered through from
+    (y_in, z_in) where that distance is <= 0, see :func:`_sd_entry`)."""
     M = V.shape[0]
     inside = True
     best = -1e300
@@ -121,6 +171,12 @@ def _sd_polygon(py, pz, V, NR, r):
             cz = qz
             tmin = t
             kmin = k
+    if entry and r == 0.0:
+        ka = _entry_face(y_in, z_in, V, NR, M)
+        if ka >= 0:
+            la = (py - V[ka, 0]) * NR[ka, 0] + (pz - V[ka, 1]) * NR[ka, 1]
+            if la <= 0.0:
+                return la, NR[ka, 0], NR[ka, 1], 0.0
     if inside:
         return best - r, NR[kin, 0], NR[kin, 1], 0.0
     if dmin < 1e-300:
@@ -149,7 +205,7 @@ def _forces(X, u, bp, V, NR, r, anc, kn, kt, mu, f, jac, gap, nrm, sT, pn, slip)
     for i in range(m):
         py = X[i, 0] + u[i, 0]
         pz = X[i, 1] + u[i, 1]
-        g, ny, nz, kap = _sd(py - bp[0], pz - bp[1], V, NR, r)
+        g, ny, nz, kap = _sd_entry(py - bp[0], pz - bp[1], anc[i, 0], anc[i, 1], True, V, NR, r)
         gap[i] = g
         nrm[i, 0] = ny
         nrm[i, 1] = nz
@@ -945,7 +1001,7 @@ def contact_summary(S, act, f, X, u_ip, u_ap, blade, bone_node, trib, f_ip, f_ap
 
 @kernel
 def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux_old, ux_new,
-               b_old, b_new, V, NR, r, n_nodes, spring_fric):
+               b_old, b_new, V, NR, r, n_nodes, spring_fric, anchor_old):
     """Work of the blade on the body over one step, J/m: trapezoid of each node's contact force
     on the blade travel, restricted to the part of the step in contact for nodes that touch or
     leave during it (touching: until it touches, the node follows its contact-free path, so the
@@ -961,7 +1017,10 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
     that its blade work is that plus the trapezoid of its force on the node's own displacement
     (exact for the linear body even when the friction force reverses inside the step, where a
     trapezoid on the blade travel is not);
-    b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing).
+    b_old / b_new blade (y, z, x); ux_old / ux_new the u_x vectors (zeros without slicing);
+    anchor_old (N, 3) the anchors after the previous step: the gaps and normals here are the
+    contact law's (:func:`_sd_entry`, with a node's anchor, or for a touching node its start
+    relative to the blade, as entry point).
     Returns (work, friction dissipated by the nodes that left contact), J/m."""
     fric = 0.0
     db0 = b_new[0] - b_old[0]
@@ -986,10 +1045,11 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
                 w += 0.5 * ((f_cur[j, 0] + f_prev[i, 0]) * d0 + (f_cur[j, 1] + f_prev[i, 1]) * d1
                             + (f_cur[j, 2] + f_prev[i, 2]) * d2) + spring_fric[k]
         else:
-            g0 = _sd(X[k, 0] + u_old[2 * k] - b_old[0], X[k, 1] + u_old[2 * k + 1] - b_old[1],
-                     V, NR, r)[0]
-            g1 = _sd(X[k, 0] + u_free[2 * k] - b_new[0], X[k, 1] + u_free[2 * k + 1] - b_new[1],
-                     V, NR, r)[0]
+            y0 = X[k, 0] + u_old[2 * k] - b_old[0]
+            z0 = X[k, 1] + u_old[2 * k + 1] - b_old[1]
+            g0 = _sd(y0, z0, V, NR, r)[0]
+            g1 = _sd_entry(X[k, 0] + u_free[2 * k] - b_new[0],
+                           X[k, 1] + u_free[2 * k + 1] - b_new[1], y0, z0, True, V, NR, r)[0]
             theta = 1.0
             if g0 > 0.0 and g1 < 0.0:
                 theta = g1 / (g1 - g0)
@@ -1009,8 +1069,9 @@ def blade_work(prev_nodes, f_prev, cur_nodes, f_cur, X, u_old, u_new, u_free, ux
             theta = min(1.0, max(0.0, follow))
         w += 0.5 * fi * theta
         # friction while still in contact: trapezoid of |f_T| (falling to 0) over the slip
-        g0, ny, nz, kap = _sd(X[k, 0] + u_old[2 * k] - b_old[0],
-                              X[k, 1] + u_old[2 * k + 1] - b_old[1], V, NR, r)
+        g0, ny, nz, kap = _sd_entry(X[k, 0] + u_old[2 * k] - b_old[0],
+                                    X[k, 1] + u_old[2 * k + 1] - b_old[1], anchor_old[k, 0],
+                                    anchor_old[k, 1], True, V, NR, r)
         fn = f_prev[i, 0] * ny + f_prev[i, 1] * nz
         t0 = f_prev[i, 0] - fn * ny
         t1 = f_prev[i, 1] - fn * nz
@@ -1278,11 +1339,13 @@ def contact_account(S, act, f, pen, ft, slide, anc_S, X, u_ip_old, u_ip, u_ip_fr
                 ic += 1
         if has_ap:
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N, spring_fric)
+                                 u_ap_old, u_ap, b_old, b_new, V, NR, r, N, spring_fric,
+                                 anchor_old)
         else:
             zx = np.zeros(N)
             w, lost = blade_work(prev_nodes, fp, cur_nodes, fc, X, u_ip_old, u_ip, u_ip_free,
-                                 zx, zx, b_old, b_new, V, NR, r, N, spring_fric)
+                                 zx, zx, b_old, b_new, V, NR, r, N, spring_fric,
+                                 anchor_old)
         fric += lost
     return (f_ip, f_ap, new_anchor, ft_new, f_t, f_b, mom, length, n_c, bone, pen_e, fric, w,
             pen_new)
