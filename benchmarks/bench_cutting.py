@@ -17,7 +17,13 @@ releases included) are a deterministic measure of the solver's work, unlike the 
 (Steps are split internally so that the blade travels at most half an element per substep:
 at 1 cm/s the reference's 5 ms steps run as 2.5 ms substeps.)
 
-Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.005] [--repeat 3]
+A second table gives the error of the friction path at the environment's control period: each
+FE step of ``--path-steps`` random-action BladeCut-v0 steps against the same step taken as 16
+sub-steps from the same state (benchmarks/study_substep_agreement.py), median and 95th
+percentile of the relative force difference over the steps in contact.
+
+Usage: python benchmarks/bench_cutting.py [--reference-h 6.25e-5] [--reference-dt 0.005]
+       [--repeat 3] [--path-steps 300]
 """
 
 from __future__ import annotations
@@ -122,6 +128,9 @@ def main(argv=None) -> int:
     ap.add_argument("--reference-dt", type=float, default=0.005)
     ap.add_argument("--repeat", type=int, default=3,
                     help="timed warm cuts per preset, the fastest reported (default 3)")
+    ap.add_argument("--path-steps", type=int, default=300,
+                    help="random-action env steps per preset of the friction-path table "
+                         "(0: none; default %(default)s)")
     args = ap.parse_args(argv)
     print(f"# bench_cutting: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, press at {SPEED * 100:g} cm/s through 5 mm onto bone")
@@ -155,7 +164,25 @@ def main(argv=None) -> int:
         print(f"floor {name}: >= {speed} steps/s with RMS error <= {100 * rms:g}%: "
               f"{got_speed:.0f} steps/s ({'met' if got_speed >= speed else 'not met'}), "
               f"{100 * got_rms:.1f}% ({'met' if got_rms <= rms else 'not met'})")
+    if args.path_steps > 0:
+        path_table(args.path_steps)
     return 0
+
+
+def path_table(steps: int) -> None:
+    """The friction path's error at the control period per preset (module docstring), against
+    the target of at most 1% median and 5% at the 95th percentile."""
+    from study_substep_agreement import agreement
+
+    print(f"\n# friction path at the control period: {steps} random-action env steps per "
+          "preset (seed 0), one FE step against 16 sub-steps")
+    print("| preset | FE steps in contact | median | 95th pct | target (1% / 5%) |")
+    print("|---|---|---|---|---|")
+    for name in FIDELITIES:
+        rel, _ = agreement(name, steps)
+        med, p95 = float(np.median(rel)), float(np.percentile(rel, 95))
+        met = "met" if med <= 0.01 and p95 <= 0.05 else "not met"
+        print(f"| {name} | {rel.size} | {med:.2%} | {p95:.1%} | {met} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -26,24 +26,17 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ.setdefault(_v, "1")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--root", default=str(Path(__file__).resolve().parents[1]),
-                    help="checkout whose envs package is studied (default: this one)")
-    ap.add_argument("--fidelity", default="fast")
-    ap.add_argument("--steps", type=int, default=1500, help="env steps")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--substeps", type=int, default=16)
-    args = ap.parse_args()
-    sys.path.insert(0, args.root)
+def agreement(fidelity: str, steps: int, seed: int = 0, substeps: int = 16):
+    """The relative force difference (n,) of every FE step in contact of ``steps`` random-action
+    BladeCut-v0 steps (action space seeded with ``seed``) against the same step taken as
+    ``substeps`` sub-steps from the same state, and the count of sub-stepped steps that failed
+    to converge. ``TissueModel.step`` is wrapped for the run and restored after it."""
     import gymnasium as gym
     import numpy as np
 
-    import envs
+    import envs  # noqa: F401  (registers BladeCut-v0)
     from envs.tissue import ContactConvergenceError, TissueModel
 
-    if not os.path.realpath(envs.__file__).startswith(os.path.realpath(args.root)):
-        raise SystemExit(f"envs imported from {envs.__file__}, not from {args.root}")
     one_step = TissueModel.step
     pairs: list[tuple[np.ndarray, np.ndarray]] = []
     failed = [0]
@@ -57,10 +50,9 @@ def main() -> None:
             snap = self.snapshot()
             p0 = np.array(self.blade_pose[:2], dtype=float)
             p1 = np.asarray(pose, dtype=float)
-            n = args.substeps
             try:
-                for k in range(1, n + 1):
-                    fine = one_step(self, dt / n, p0 + (p1 - p0) * k / n, velocity)
+                for k in range(1, substeps + 1):
+                    fine = one_step(self, dt / substeps, p0 + (p1 - p0) * k / substeps, velocity)
                 fine_force = fine.force.copy()
             except ContactConvergenceError:
                 fine_force = None
@@ -74,24 +66,48 @@ def main() -> None:
             inside[0] = False
 
     TissueModel.step = step
-    env = gym.make("BladeCut-v0", fidelity=args.fidelity)
-    env.action_space.seed(args.seed)
-    env.reset(seed=args.seed)
-    for _ in range(args.steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        if term or trunc:
-            env.reset()
-    F1 = np.array([p[0] for p in pairs])
-    Fn = np.array([p[1] for p in pairs])
+    try:
+        env = gym.make("BladeCut-v0", fidelity=fidelity)
+        env.action_space.seed(seed)
+        env.reset(seed=seed)
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            if term or trunc:
+                env.reset()
+        env.close()
+    finally:
+        TissueModel.step = one_step
+    F1 = np.array([p[0] for p in pairs]).reshape(-1, 3)
+    Fn = np.array([p[1] for p in pairs]).reshape(-1, 3)
     rel = np.abs(F1 - Fn).max(axis=1) / np.maximum(np.abs(F1).max(axis=1), 1e-3)
+    return rel, failed[0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--root", default=str(Path(__file__).resolve().parents[1]),
+                    help="checkout whose envs package is studied (default: this one)")
+    ap.add_argument("--fidelity", default="fast")
+    ap.add_argument("--steps", type=int, default=1500, help="env steps")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--substeps", type=int, default=16)
+    args = ap.parse_args()
+    sys.path.insert(0, args.root)
+    import numpy as np
+
+    import envs
+
+    if not os.path.realpath(envs.__file__).startswith(os.path.realpath(args.root)):
+        raise SystemExit(f"envs imported from {envs.__file__}, not from {args.root}")
+    rel, failed = agreement(args.fidelity, args.steps, args.seed, args.substeps)
     print(f"# study_substep_agreement: {args.root}, {args.fidelity}, seed {args.seed}, "
           f"{args.steps} env steps, 1 step vs {args.substeps} sub-steps")
-    print("| FE steps in contact | median | 90th pct | 99th pct | > 10% | > 30% | mean "
+    print("| FE steps in contact | median | 90th pct | 95th pct | 99th pct | > 10% | > 30% | mean "
           "| sub-stepped failures |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {rel.size} | {np.median(rel):.2%} | {np.percentile(rel, 90):.1%} | "
-          f"{np.percentile(rel, 99):.1%} | {int((rel > 0.1).sum())} | {int((rel > 0.3).sum())} | "
-          f"{rel.mean():.2%} | {failed[0]} |")
+          f"{np.percentile(rel, 95):.1%} | {np.percentile(rel, 99):.1%} | "
+          f"{int((rel > 0.1).sum())} | {int((rel > 0.3).sum())} | {rel.mean():.2%} | {failed} |")
 
 
 if __name__ == "__main__":
