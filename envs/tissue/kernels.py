@@ -100,6 +100,15 @@ def _friction_coefficient(py, M, NR, mu):
 
 
 @kernel
+def _friction_coefficients(X, u, bp, M, NR, mu, out):
+    """:func:`_friction_coefficient` of the m nodes at X (m, 2) + u (m, 3) with the blade at
+    bp, into ``out`` (m,) in place; returns it."""
+    for i in range(X.shape[0]):
+        out[i] = _friction_coefficient(X[i, 0] + u[i, 0] - bp[0], M, NR, mu)
+    return out
+
+
+@kernel
 def _entry_face(y_in, z_in, V, NR, M):
     """Index of the face of the polygon V (its first M rows of edge normals NR) through which a
     point entered it from (y_in, z_in), or -1 where (y_in, z_in) lies beyond that face's ends:
@@ -718,9 +727,7 @@ def contact_newton_energy(X, u_free, W, bp, V, NR, r, anc, kn, kt, mu, tol, max_
     d0 = np.empty(nd)
     mus = np.empty(m)
     for it in range(1, max_iter + 1):
-        for i in range(m):
-            mus[i] = _friction_coefficient(X[i, 0] + u[i, 0] - bp[0], V.shape[0], NR, mu)
-        cone = mus * pn
+        cone = _friction_coefficients(X, u, bp, V.shape[0], NR, mu, mus) * pn
         for a in range(nd):
             d0[a] = u.ravel()[dofs[a]] - u_free.ravel()[dofs[a]]
         slope = 0.0
@@ -950,9 +957,7 @@ def contact_solve(X, u_free, u_start, warm, W, bp, V, NR, r, anc, kn, kt, mu, to
                 break
         u = u_c
         it = total
-    mus = np.empty(u.shape[0])
-    for i in range(u.shape[0]):
-        mus[i] = _friction_coefficient(X[i, 0] + u[i, 0] - bp[0], V.shape[0], NR, mu)
+    mus = _friction_coefficients(X, u, bp, V.shape[0], NR, mu, np.empty(u.shape[0]))
     new_anchor, slide, ftm, pen = contact_post(f, gap, nrm, sT, pn, slip, anc, kn, kt, mus)
     active = gap < 0.0
     fw = mus * pn * slide
