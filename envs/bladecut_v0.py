@@ -33,7 +33,14 @@ Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
   Gaussian noise of standard deviation ``force_noise`` N per component;
 * ``previous_action``: the (clipped) action of the previous step (0 after reset);
 * ``force_history``: the measured ``force`` of the ``force_history`` previous periods, newest
-  first, 3 components each (zeros before the first steps).
+  first, 3 components each (zeros before the first steps);
+* ``force_slope``: the slope of the measured pressing force (-F_z, N) against the encoder depth
+  (m) over the last ``force_slope_windows[k]`` of new depth, N/m, one per window: a least-squares
+  line through the readings of the periods that took the blade deeper than it had been
+  (:func:`pressing_force_slopes`); 0 until the readings in a window span half of it. The
+  remaining layer stiffens as it thins, so this slope rises near the bone (docs/cutting.md
+  section 6a); over a window of 0.5-1 mm it averages the sensor noise of a slow approach
+  (25-50 readings at 1 mm/s), which the ``force_history`` of a few periods cannot.
 
 The tissue thickness, the bone position, the true (noise-free) force, the cut depth, the bone's
 strength and every other randomized parameter are privileged: they are in ``info`` only.
@@ -72,7 +79,10 @@ uncut tissue under the cut is at most ``cut_through_margin`` and the bone is not
 
 Version history:
 
-* v0, second task (current): the failure is a bone chip, not a touch: a sub-grid Hertz
+* v0, second task, observation with the force slope (current): the ``force_slope`` entry
+  (``force_slope_windows``), the signal of the slope baseline: a feed-forward policy could not
+  compute it from four past readings. Models trained without it do not load.
+* v0, second task: the failure is a bone chip, not a touch: a sub-grid Hertz
   estimate of the edge pressure against a per-episode bone strength; episodes end on a chip by
   default (``terminate_on``), success needs no chip instead of no touch, the flat per-touch
   penalty gave way to a chip penalty (``chip_weight``), time is priced at 0.5 per second
@@ -104,7 +114,7 @@ from envs.tissue.mesh import TISSUE as TISSUE_LAYER
 from envs.tissue.presets import (CUTTING_BLADE, FIDELITIES, ROWS_MIN, cutting_config,
                                  preset_h_cut)
 
-__all__ = ["BladeCutEnv", "RANDOMIZED", "RANDOMIZATION_BOUNDS", "REWARD_TERMS", "END_FLAGS",
+__all__ = ["BladeCutEnv", "pressing_force_slopes", "RANDOMIZED", "RANDOMIZATION_BOUNDS", "REWARD_TERMS", "END_FLAGS",
            "TERMINATE_ON"]
 
 #: Parameters drawn at every reset (in this order), each from its ``<name>_range`` constructor
@@ -171,6 +181,39 @@ def _number(name: str, value, low: float, high: float = np.inf, *, low_open: boo
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
     return in_range(name, v, low, high, low_open=low_open, high_open=high_open)
+
+
+def _windows(name: str, value) -> tuple[float, ...]:
+    """A tuple of depth windows, each in (0, 0.01] m; ValueError naming ``name`` otherwise."""
+    try:
+        a = finite_array(name, value).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a tuple of depths in (0, 0.01] m, "
+                         f"got {value!r}") from None
+    for v in a:
+        in_range(name, v, 0.0, 0.01, high_open=False)
+    return tuple(float(v) for v in a)
+
+
+def pressing_force_slopes(depth: NDArray[np.float64], force: NDArray[np.float64],
+                          windows: tuple[float, ...]) -> NDArray[np.float64]:
+    """Least-squares slope of ``force`` against ``depth`` over the readings within each of
+    ``windows`` (m) of the last depth, N/m ((len(windows),); 0 where fewer than two readings, or
+    readings spanning less than half the window, lie in it).
+
+    depth : (n,) strictly increasing depths, m. force : (n,) forces at them, N."""
+    out = np.zeros(len(windows))
+    n = depth.shape[0]
+    if n < 2:
+        return out
+    last = depth[-1]
+    for k, w in enumerate(windows):
+        i = int(np.searchsorted(depth, last - w))
+        if n - i < 2 or last - depth[i] < 0.5 * w:
+            continue
+        z = depth[i:] - depth[i:].mean()
+        out[k] = float(z @ force[i:]) / float(z @ z)
+    return out
 
 
 def _range(name: str, value, low: float, high: float, low_closed: bool,
@@ -248,6 +291,9 @@ class BladeCutEnv(gym.Env, EzPickle):
         (0.01, 0.1) (a small F/T sensor's resolution to a noisy cell).
     force_history : number of previous force readings in the observation, integer >= 0;
         default 4.
+    force_slope_windows : depth windows of the ``force_slope`` entries, m, each in (0, 0.01]
+        (a tuple; empty: no entry); default (0.25e-3, 0.5e-3, 1e-3): the slope baseline's
+        0.3 mm and two longer ones that average the noise of a slow approach.
     model_cache_size : coupled models (MuJoCo scene + FE model with its factorizations) kept
         for reuse, keyed by the tissue configuration, integer >= 1; default 4. A reset with a
         configuration seen before (e.g. parameters fixed by ``options``) skips the build.
@@ -290,7 +336,9 @@ class BladeCutEnv(gym.Env, EzPickle):
                  force_noise_range: tuple[float, float] = (0.01, 0.1),
                  bone_strength_range: tuple[float, float] = (100e6, 200e6),
                  edge_radius: float = CUTTING_BLADE.edge_radius,
-                 force_history: int = 4, model_cache_size: int = 4,
+                 force_history: int = 4,
+                 force_slope_windows: tuple[float, ...] = (0.25e-3, 0.5e-3, 1e-3),
+                 model_cache_size: int = 4,
                  reset_noise_scale: float = 0.0,
                  render_mode: str | None = None, width: int = 960, height: int = 480,
                  camera_name: str | None = None, camera_id: int | None = None,
@@ -321,6 +369,7 @@ class BladeCutEnv(gym.Env, EzPickle):
         self.withdraw_height = _number("withdraw_height", withdraw_height, 1e-3)
         self.slice_limit = _number("slice_limit", slice_limit, 0.0)
         self.force_history = self._count("force_history", force_history, 0)
+        self.force_slope_windows = _windows("force_slope_windows", force_slope_windows)
         self.model_cache_size = self._count("model_cache_size", model_cache_size, 1)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
@@ -363,7 +412,8 @@ class BladeCutEnv(gym.Env, EzPickle):
         #: observation layout: name -> number of entries, in order (as Gymnasium's MuJoCo v5)
         self.observation_structure = {"depth": 1, "contact": 1, "x": 1, "velocity": 2,
                                       "force": 3, "previous_action": 2,
-                                      "force_history": 3 * self.force_history}
+                                      "force_history": 3 * self.force_history,
+                                      "force_slope": len(self.force_slope_windows)}
         ends = np.cumsum(list(self.observation_structure.values()))
         #: name -> slice of the observation vector
         self.obs_slices = {k: slice(int(e - n), int(e)) for (k, n), e in
@@ -374,8 +424,11 @@ class BladeCutEnv(gym.Env, EzPickle):
         bound = {"depth": ENCODER_RANGE, "contact": 1.0, "x": ENCODER_RANGE,
                  "velocity": self._coupled.velocity_bound, "force": self._coupled.force_bound,
                  "previous_action": 1.0, "force_history": self._coupled.force_bound}
+        # a slope is fitted over at least half its window: the force bound over that span
+        slope_bound = [2.0 * self._coupled.force_bound / w for w in self.force_slope_windows]
         high = np.concatenate([np.full(n, bound[k]) for k, n in
-                               self.observation_structure.items()])
+                               self.observation_structure.items() if k != "force_slope"]
+                              + [np.array(slope_bound)])
         low = -high
         low[self.obs_slices["contact"]] = 0.0
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
@@ -460,6 +513,10 @@ class BladeCutEnv(gym.Env, EzPickle):
         self._edge_pressure = 0.0
         self._prev_action = np.zeros(2)
         self._history = np.zeros((self.force_history, 3))
+        self._press_depth = np.empty(64)  # (encoder depth, pressing force) of the new depths
+        self._press_force = np.empty(64)
+        self._n_press = 0
+        self._slopes = np.zeros(len(self.force_slope_windows))
         self._measured = self._measure(cs)
         self._terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self._ends = dict.fromkeys(END_FLAGS, False)
@@ -514,6 +571,8 @@ class BladeCutEnv(gym.Env, EzPickle):
             self._history[1:] = self._history[:-1]  # (np.roll costs 10x more)
             self._history[0] = self._measured
         self._measured = self._measure(cs)
+        if self.force_slope_windows and self._contact_depth is not None:
+            self._record_press(cs.depth - self._contact_depth, -self._measured[0])
         self._prev_action = a
         if self.render_mode == "human":
             self.render()
@@ -551,6 +610,21 @@ class BladeCutEnv(gym.Env, EzPickle):
         n0, n1, n2 = self.np_random.standard_normal(3).tolist()
         return np.array([(fz - tz) + s * n0, (fy - ty) + s * n1, (fx - tx) + s * n2])
 
+    def _record_press(self, depth: float, force: float) -> None:
+        """Keep (depth, pressing force) of a period that took the blade deeper than before
+        and refit the ``force_slope`` entries."""
+        n = self._n_press
+        if n and depth <= self._press_depth[n - 1]:
+            return
+        if n == self._press_depth.shape[0]:
+            self._press_depth = np.concatenate((self._press_depth, np.empty(n)))
+            self._press_force = np.concatenate((self._press_force, np.empty(n)))
+        self._press_depth[n] = depth
+        self._press_force[n] = force
+        self._n_press = n + 1
+        self._slopes = pressing_force_slopes(self._press_depth[:n + 1], self._press_force[:n + 1],
+                                             self.force_slope_windows)
+
     @property
     def _uncut(self) -> float:
         """Tissue left under the cut, m (privileged)."""
@@ -561,7 +635,8 @@ class BladeCutEnv(gym.Env, EzPickle):
         touched = self._contact_depth is not None
         depth = cs.depth - self._contact_depth if touched else 0.0
         obs = np.concatenate(([depth, float(touched), cs.x, cs.velocity[2], cs.velocity[0]],
-                              self._measured, self._prev_action, self._history.ravel()))
+                              self._measured, self._prev_action, self._history.ravel(),
+                              self._slopes))
         # (np.clip's Python wrapper costs ~4x the two ufuncs)
         return np.minimum(np.maximum(obs, self._obs_low), self._obs_high)
 

@@ -22,7 +22,8 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import envs
 from envs.baselines import (ForceThresholdPolicy, OraclePolicy, PlungePolicy, SlopePolicy,
                             TwoPhasePolicy)
-from envs.bladecut_v0 import CAMERAS, END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv
+from envs.bladecut_v0 import (CAMERAS, END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv,
+                               pressing_force_slopes)
 from envs.tissue import ContactConvergenceError
 
 #: every randomized parameter fixed (evaluation setting), thickness 4 mm
@@ -206,6 +207,66 @@ def test_observation_holds_no_privileged_information():
     assert len(O1[0]) == sum(env.observation_structure.values()) == env.observation_space.shape[0]
 
 
+def test_pressing_force_slopes_of_a_line_and_of_too_short_a_record():
+    """A line's slope is returned by every window that holds two readings spanning half of it
+    (least squares is exact on a line: 1e-9 relative covers the rounding of 20 sums); a window
+    whose readings span less than half of it, or hold one reading, gives 0."""
+    z = np.linspace(0.0, 2e-3, 21)  # a reading every 0.1 mm
+    f = 3.0 + 1.7e3 * z  # 1.7 N/mm
+    got = pressing_force_slopes(z, f, (0.25e-3, 1e-3, 5e-3))
+    np.testing.assert_allclose(got[:2], 1.7e3, rtol=1e-9)
+    assert got[2] == 0.0  # the whole record spans 2 mm, less than half of 5 mm
+    assert pressing_force_slopes(z[-2:], f[-2:], (0.15e-3, 0.3e-3)).tolist() == [
+        pytest.approx(1.7e3, rel=1e-9), 0.0]  # 0.1 mm spans 2/3 of 0.15 mm, 1/3 of 0.3 mm
+    assert pressing_force_slopes(z[:1], f[:1], (1e-3,)).tolist() == [0.0]
+    # a kink: the window sees only the steeper part
+    f2 = np.where(z > 1.5e-3, 3.0 + 1.7e3 * z + 4e3 * (z - 1.5e-3), f)
+    assert pressing_force_slopes(z, f2, (0.5e-3,))[0] == pytest.approx(5.7e3, rel=1e-9)
+
+
+def test_force_slope_is_the_fit_of_the_observed_pressing_readings():
+    """User-side check: the ``force_slope`` entries equal the least-squares slope of the
+    observation's own pressing force (-``force``[0]) against its encoder ``depth`` over the
+    periods that took the blade deeper, recomputed here from the observations (1e-9 relative:
+    the same sums in another order). The record is of new depth only: a withdrawal and a
+    return to a shallower depth leave the slopes unchanged."""
+    env = BladeCutEnv(fidelity="fast")
+    windows = env.force_slope_windows
+    obs, _ = env.reset(seed=2, options=FIXED)
+    sl, ds, fs = env.obs_slices["force_slope"], env.obs_slices["depth"], env.obs_slices["force"]
+    depths, forces = [], []
+    plan = [0.5] * 30 + [-0.5] * 3 + [0.2] * 2
+    for k, a in enumerate(plan):
+        obs, *_ = env.step(np.array([a, 0.0]))
+        d, f = obs[ds][0], -obs[fs][0]
+        if obs[env.obs_slices["contact"]][0] == 1.0 and (not depths or d > depths[-1]):
+            depths.append(d)
+            forces.append(f)
+            want = pressing_force_slopes(np.array(depths), np.array(forces), windows)
+            np.testing.assert_allclose(obs[sl], want, rtol=1e-9, atol=1e-9)
+        elif k >= 30:
+            np.testing.assert_array_equal(obs[sl], want)
+    assert len(depths) > 15 and np.all(obs[sl] != 0.0)
+
+
+def test_force_slope_rises_as_the_layer_under_the_blade_thins():
+    """The approach signal reaches the observation: a 2 mm/s press at `train` (sensor noise
+    0.01 N) sees the 0.5 mm slope of the pressing force with 0.25 mm of tissue left more than
+    twice that with 2 mm left (the converged model: ~0.25 N/mm with more than 1.5 mm left,
+    2-4 N/mm in the last 0.5 mm, docs/cutting.md section 6a)."""
+    env = BladeCutEnv(fidelity="train")
+    k = env.force_slope_windows.index(0.5e-3)
+    obs, info = env.reset(seed=0, options=dict(FIXED, force_noise=0.01))
+    at = {}
+    while info["remaining_thickness"] > 0.25e-3:
+        obs, _, term, trunc, info = env.step(np.array([0.1, 0.0]))
+        assert not (term or trunc)
+        for left in (2e-3, 0.25e-3):
+            if left not in at and info["remaining_thickness"] <= left:
+                at[left] = obs[env.obs_slices["force_slope"]][k]
+    assert at[2e-3] > 0.0 and at[0.25e-3] > 2.0 * at[2e-3], at
+
+
 def test_reward_terms_sum_to_the_reward():
     env = BladeCutEnv(fidelity="fast", terminate_on=None)
     O, R, I = _rollout(env, np.array([[1.0, 0.3]] * 30), seed=0,
@@ -259,6 +320,10 @@ def test_reward_terms_sum_to_the_reward():
     (dict(force_noise_range=(0.0, np.inf)), "force_noise_range"),
     (dict(force_history=-1), "force_history"),
     (dict(force_history=2.5), "force_history"),
+    (dict(force_slope_windows=(0.0,)), "force_slope_windows"),
+    (dict(force_slope_windows=(0.5e-3, 0.02)), "force_slope_windows"),  # > 10 mm
+    (dict(force_slope_windows=("wide",)), "force_slope_windows"),
+    (dict(force_slope_windows=(np.nan,)), "force_slope_windows"),
     (dict(model_cache_size=0), "model_cache_size"),
     (dict(render_mode="video"), "render_mode"),
     (dict(width=10), "width"),
@@ -357,7 +422,7 @@ def test_vector_envs_agree_with_each_other():
         R.append(r)
     sb3.close()
     runs.append((np.array(O), np.array(R)))
-    assert runs[0][0].shape == (13, 2, 22)
+    assert runs[0][0].shape == (13, 2, 25)
     for O, R in runs[1:]:
         np.testing.assert_array_equal(O, runs[0][0])
         np.testing.assert_array_equal(R, runs[0][1])

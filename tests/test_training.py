@@ -529,9 +529,14 @@ def test_cut_back_restores_the_best_model_of_the_kept_record(tiny_run, tmp_path)
     best = seed / "best"
     np.savez(seed / "eval" / "evaluations.npz", timesteps=np.array([128, 256]),
              results=np.array([[1.0, 2.0], [3.0, 4.0]]), ep_lengths=np.full((2, 2), 60))
-    for step in (128, 256):
-        for f in best_history_paths(best, step):
-            assert f.is_file(), f
+    for f in best_history_paths(best, 128):
+        assert f.is_file(), f
+    # the tiny run keeps a copy at 256 only if its second validation was its best, which the
+    # test must not depend on: the final model stands in for it (it differs from 128's)
+    for f, final in zip(best_history_paths(best, 256), ("model.zip", "vecnormalize.pkl")):
+        if not f.is_file():
+            shutil.copyfile(seed / final, f)
+    assert saved_steps(best_history_paths(best, 256)[0]) == 256
     shutil.copyfile(best_history_paths(best, 256)[0], best / "best_model.zip")
     cut_back(seed, 192, 1)
     assert (best / "best_model.zip").read_bytes() == best_history_paths(best, 128)[0].read_bytes()
