@@ -8,6 +8,7 @@ registered task (``gym.make("BladeCut-v0")``: 10 s at most). The defaults of the
 the best mean return of this sweep at the chosen fidelity (docs/environment.md, "Baselines").
 
 Usage: python benchmarks/tune_baselines.py [--fidelity default] [--episodes 12]
+       [--only slope] [--max-episode-steps 400]
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ GRIDS = {
     "threshold": (ForceThresholdPolicy, {"rise": [1.5, 3.0, 6.0, 15.0]}),
     "two_phase": (TwoPhasePolicy, {"slow_speed": [0.01, 0.02, 0.05, 0.1],
                                    "rise": [0.3, 0.5, 1.5]}),
-    "slope": (SlopePolicy, {"slope": [0.8e3, 1.0e3, 1.2e3, 1.5e3], "speed": [0.1, 0.2],
-                            "safe_depth": [0.0, 2e-3]}),
+    "slope": (SlopePolicy, {"slope": [0.7e3, 0.8e3, 1.0e3], "window": [0.5e-3, 1e-3],
+                            "approach_slope": [0.45e3], "approach_speed": [0.02, 0.04],
+                            "speed": [0.1, 0.15]}),
 }
 
 
@@ -71,11 +73,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fidelity", default="default")
     ap.add_argument("--episodes", type=int, default=12)
     ap.add_argument("--only", choices=sorted(GRIDS), nargs="*", default=None)
+    ap.add_argument("--max-episode-steps", type=int, default=None,
+                    help="time limit in periods (default: the registered task's 1000, 10 s; "
+                         "the full training configuration's evaluation: 400)")
     a = ap.parse_args(argv)
-    # the registered task: its time limit (10 s) ends the slow approaches as in evaluation
-    env = gym.make("BladeCut-v0", fidelity=a.fidelity)
+    # the time limit ends the slow approaches as in the evaluation it is tuned for
+    limit = {} if a.max_episode_steps is None else {"max_episode_steps": a.max_episode_steps}
+    env = gym.make("BladeCut-v0", fidelity=a.fidelity, **limit)
     scenarios = scenario_set("validation", a.episodes, {"fidelity": a.fidelity})
-    print(f"# validation scenarios 0-{a.episodes - 1}, fidelity {a.fidelity}")
+    print(f"# validation scenarios 0-{a.episodes - 1}, fidelity {a.fidelity}, time limit "
+          f"{env.spec.max_episode_steps} periods")
     print("| baseline | parameters | return | bone touched | bone chipped | cut fraction "
           "| success |")
     print("|---|---|---|---|---|---|---|")

@@ -10,9 +10,9 @@
 * :class:`TwoPhasePolicy`: full speed down to a safe encoder depth (below the thinnest tissue
   of the randomization), then slow enough for a touch not to chip the bone, withdrawing on a
   force rise.
-* :class:`SlopePolicy`: full speed to a safe encoder depth, then a slow press that withdraws
-  when the force's slope against depth (the stiffening of the thinning layer above the bone)
-  exceeds a threshold.
+* :class:`SlopePolicy`: full speed to a safe encoder depth, then a slow press, slower still
+  and then withdrawing as the observed force slope against depth (the stiffening of the
+  thinning layer above the bone) passes two thresholds.
 * :class:`OraclePolicy`: knows the true tissue thickness and blade depth (privileged, read from
   the environment): presses to ``stop_margin`` above the bone, then withdraws. An upper bound,
   not a deployable controller.
@@ -20,8 +20,8 @@
 The first four read the observation only (its layout from ``env.obs_slices``) and accept a batch
 of observations (n_envs, obs_dim) as from a vectorized environment. All five end an episode the
 environment's way, by withdrawing the blade above ``withdraw_height``; the decision to withdraw
-is kept in the observation itself (a negative previous pressing action), so they are stateless
-(except :class:`SlopePolicy`, whose depth window is longer than the force history).
+is kept in the observation itself (a negative previous pressing action), so they are
+stateless.
 """
 
 from __future__ import annotations
@@ -143,71 +143,61 @@ class TwoPhasePolicy(ForceThresholdPolicy):
 
 class SlopePolicy(_ScriptedPolicy):
     """Full ``fast_speed`` down to the encoder depth ``safe_depth`` (m since the first
-    contact), then ``speed`` (fractions of the maximum pressing speed), withdrawing when the
-    slope of the pressing force against the encoder depth, fitted by least squares over the
-    last ``window`` (m) of the slow travel (the periods that followed a slow command), exceeds
-    ``slope`` (N/m); the fit starts once the depth exceeds max(``arm_depth``, ``safe_depth``) +
-    ``window`` (past the cut initiation and the change of speed).
+    contact), then ``speed``, then ``approach_speed`` (fractions of the maximum pressing speed)
+    once the observation's ``force_slope`` over ``window`` (m, one of the environment's
+    ``force_slope_windows``) exceeds ``approach_slope`` (N/m), withdrawing when both that slope
+    and the one over the shortest window exceed ``slope`` (N/m): the short window confirms a
+    rise the long one averages, and the long one a rise that may be noise in the short one.
+    The slopes are read once the depth exceeds ``safe_depth`` + ``window``, so that the window
+    holds none of the fast travel: the force falls by ~0.3 N with the speed (20 to 2 mm/s),
+    which a window across the change reads as a negative slope.
 
-    The remaining layer stiffens as it thins: the converged model's slope is about 0.25 N/mm
-    with more than 1.5 mm left, 0.5-0.7 N/mm at 1.5-0.5 mm and 2-4 N/mm below 0.5 mm
-    (docs/cutting.md). Defaults ``speed`` 0.1 (2 mm/s), ``window`` 0.3 mm, ``slope`` 1.2 N/mm
-    (1.2e3 N/m), ``arm_depth`` 0.5 mm, ``safe_depth`` 2 mm at ``fast_speed`` 1 (the thinnest
-    tissue of the default randomization is 3 mm, and the slope rises over the last 1.5 mm),
-    chosen on the validation scenarios (docs/environment.md, "Baselines"); ``safe_depth`` 0
-    presses at ``speed`` from the start. The fit needs more than the observation's force
-    history, so this policy keeps (depth, force) per environment of a batch; a new episode is
-    recognised by its first observation (no contact, zero previous action)."""
+    The remaining layer stiffens as it thins: the 0.5 mm slope at `train` is about 0.3 N/mm
+    with 2 mm of tissue left, 0.47 at 0.5 mm and 0.83 at 0.25 mm (docs/environment.md, "Force
+    slope"). Defaults ``safe_depth`` 2 mm at ``fast_speed`` 1 (the thinnest tissue of the
+    default randomization is 3 mm), ``speed`` 0.1 (2 mm/s), ``window`` 0.5 mm,
+    ``approach_slope`` 0.45 N/mm, ``approach_speed`` 0.04 (0.8 mm/s), ``slope`` 0.8 N/mm,
+    chosen on the validation scenarios (docs/environment.md, "Baselines"). Stateless: the
+    slope is the observation's (it used to be refitted here from a record of past readings,
+    which the observation now carries)."""
 
-    def __init__(self, env, slope: float = 1.2e3, window: float = 0.3e-3,
-                 arm_depth: float = 0.5e-3, speed: float = 0.1, safe_depth: float = 2e-3,
-                 fast_speed: float = 1.0):
+    def __init__(self, env, slope: float = 0.8e3, window: float = 0.5e-3,
+                 speed: float = 0.1, safe_depth: float = 2e-3, fast_speed: float = 1.0,
+                 approach_slope: float = 0.45e3, approach_speed: float = 0.04):
         super().__init__(env, speed)
         self.slope = in_range("slope", slope, 0.0, np.inf)
-        self.window = in_range("window", window, 0.0, np.inf)
-        self.arm_depth = in_range("arm_depth", arm_depth, 0.0, np.inf, low_open=False)
+        windows = self.env.force_slope_windows
+        if window not in windows:
+            raise ValueError(f"window must be one of the environment's force_slope_windows "
+                             f"{list(windows)}, got {window!r}")
+        self.window = float(window)
+        self._k = windows.index(window)
+        self._short = int(np.argmin(windows))
         self.safe_depth = in_range("safe_depth", safe_depth, 0.0, np.inf, low_open=False)
         self.fast_speed = in_range("fast_speed", fast_speed, 0.0, 1.0, high_open=False)
-        self._tracks: dict[int, list[tuple[float, float]]] = {}
-        self._row = 0
+        self.approach_slope = in_range("approach_slope", approach_slope, 0.0, np.inf)
+        self.approach_speed = in_range("approach_speed", approach_speed, 0.0, 1.0,
+                                       high_open=False)
+
+    def _slopes(self, obs) -> tuple[float, float]:
+        """The force slopes over the window and the shortest window, N/m (0 until the window
+        is past safe_depth)."""
+        if self._value(obs, "depth")[0] < self.safe_depth + self.window:
+            return 0.0, 0.0
+        s = self._value(obs, "force_slope")
+        return float(s[self._k]), float(s[self._short])
 
     def _action(self, obs):
         a = super()._action(obs)
-        if a[0] > 0.0 and self._value(obs, "depth")[0] < self.safe_depth:
-            a[0] = self.fast_speed
+        if a[0] > 0.0:
+            if self._value(obs, "depth")[0] < self.safe_depth:
+                a[0] = self.fast_speed
+            elif self._slopes(obs)[0] > self.approach_slope:
+                a[0] = self.approach_speed
         return a
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float64)
-        if obs.ndim == 1:
-            self._row = 0
-            return self._action(obs), state
-        out = []
-        for i, o in enumerate(obs):
-            self._row = i
-            out.append(self._action(o))
-        return np.stack(out), state
-
     def _stop(self, obs):
-        depth = float(self._value(obs, "depth")[0])
-        fresh = (self._value(obs, "contact")[0] == 0.0
-                 and not np.any(self._value(obs, "previous_action")))
-        track = self._tracks.setdefault(self._row, [])
-        # the fit takes the slow press only: the force changes with the speed (observed +0.3 N
-        # from 20 to 2 mm/s), which a window across the change would read as a slope
-        slow = abs(float(self._value(obs, "previous_action")[0]) - self.speed) < 1e-6
-        if fresh or not slow:
-            track.clear()
-            return False
-        track.append((depth, abs(float(self._value(obs, "force")[0]))))
-        if depth < max(self.arm_depth, self.safe_depth) + self.window:
-            return False
-        while track and track[0][0] < depth - self.window:
-            track.pop(0)
-        d, f = np.array(track).T
-        if len(d) < 3 or np.ptp(d) < 0.9 * self.window:  # (a full window: noise)
-            return False
-        return bool(np.polyfit(d, f, 1)[0] > self.slope)
+        return min(self._slopes(obs)) > self.slope
 
 
 class OraclePolicy(_ScriptedPolicy):

@@ -36,8 +36,9 @@ Observation (float64, see :attr:`BladeCutEnv.observation_structure` and
   first, 3 components each (zeros before the first steps);
 * ``force_slope``: the slope of the measured pressing force (-F_z, N) against the encoder depth
   (m) over the last ``force_slope_windows[k]`` of new depth, N/m, one per window: a least-squares
-  line through the readings of the periods that took the blade deeper than it had been
-  (:func:`pressing_force_slopes`); 0 until the readings in a window span half of it. The
+  line through the readings of the periods that took the blade deeper than it had been, from
+  ``FORCE_SLOPE_START`` = 0.5 mm on (past the cut initiation; :func:`pressing_force_slopes`);
+  0 until the readings in a window span half of it; saturating at +-``FORCE_SLOPE_RANGE``. The
   remaining layer stiffens as it thins, so this slope rises near the bone (docs/cutting.md
   section 6a); over a window of 0.5-1 mm it averages the sensor noise of a slow approach
   (25-50 readings at 1 mm/s), which the ``force_history`` of a few periods cannot.
@@ -164,6 +165,16 @@ ENCODER_RANGE = 0.1
 #: largest ``reset_noise_scale``, m: the edge starts 1 mm above the tissue, so with at most
 #: 0.5 mm of noise it starts 0.5-1.5 mm above (never in it)
 MAX_RESET_NOISE = 0.5e-3
+
+#: encoder depth from which the readings enter the force slope, m: the cut initiates within
+#: the first 0.2-0.5 mm, where the force climbs from 0 to its plateau at 10-30 N/mm; in the
+#: record, that climb would dominate the slopes' scale (and VecNormalize's statistics of them)
+#: against the 0.3-4 N/mm of the approach
+FORCE_SLOPE_START = 0.5e-3
+
+#: range of the force slope entries, N/m (they saturate there): 2.5 times the bone approach's
+#: 4 N/mm
+FORCE_SLOPE_RANGE = 1e4
 
 #: the scene's cameras (assets/bladecut.xml), by name
 CAMERAS = ("section", "oblique")
@@ -423,12 +434,10 @@ class BladeCutEnv(gym.Env, EzPickle):
         # (50 x the largest servo force); an episode ends long before the first two are reached
         bound = {"depth": ENCODER_RANGE, "contact": 1.0, "x": ENCODER_RANGE,
                  "velocity": self._coupled.velocity_bound, "force": self._coupled.force_bound,
-                 "previous_action": 1.0, "force_history": self._coupled.force_bound}
-        # a slope is fitted over at least half its window: the force bound over that span
-        slope_bound = [2.0 * self._coupled.force_bound / w for w in self.force_slope_windows]
+                 "previous_action": 1.0, "force_history": self._coupled.force_bound,
+                 "force_slope": FORCE_SLOPE_RANGE}
         high = np.concatenate([np.full(n, bound[k]) for k, n in
-                               self.observation_structure.items() if k != "force_slope"]
-                              + [np.array(slope_bound)])
+                               self.observation_structure.items()])
         low = -high
         low[self.obs_slices["contact"]] = 0.0
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
@@ -572,7 +581,9 @@ class BladeCutEnv(gym.Env, EzPickle):
             self._history[0] = self._measured
         self._measured = self._measure(cs)
         if self.force_slope_windows and self._contact_depth is not None:
-            self._record_press(cs.depth - self._contact_depth, -self._measured[0])
+            depth = cs.depth - self._contact_depth
+            if depth >= FORCE_SLOPE_START:
+                self._record_press(depth, -self._measured[0])
         self._prev_action = a
         if self.render_mode == "human":
             self.render()

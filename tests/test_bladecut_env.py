@@ -22,8 +22,8 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import envs
 from envs.baselines import (ForceThresholdPolicy, OraclePolicy, PlungePolicy, SlopePolicy,
                             TwoPhasePolicy)
-from envs.bladecut_v0 import (CAMERAS, END_FLAGS, RANDOMIZED, REWARD_TERMS, BladeCutEnv,
-                               pressing_force_slopes)
+from envs.bladecut_v0 import (CAMERAS, END_FLAGS, FORCE_SLOPE_START, RANDOMIZED, REWARD_TERMS,
+                               BladeCutEnv, pressing_force_slopes)
 from envs.tissue import ContactConvergenceError
 
 #: every randomized parameter fixed (evaluation setting), thickness 4 mm
@@ -227,24 +227,25 @@ def test_pressing_force_slopes_of_a_line_and_of_too_short_a_record():
 def test_force_slope_is_the_fit_of_the_observed_pressing_readings():
     """User-side check: the ``force_slope`` entries equal the least-squares slope of the
     observation's own pressing force (-``force``[0]) against its encoder ``depth`` over the
-    periods that took the blade deeper, recomputed here from the observations (1e-9 relative:
-    the same sums in another order). The record is of new depth only: a withdrawal and a
+    periods that took the blade deeper, from 0.5 mm of depth on (past the cut initiation),
+    recomputed here from the observations (1e-9 relative: the same sums in another order). The record is of new depth only: a withdrawal and a
     return to a shallower depth leave the slopes unchanged."""
     env = BladeCutEnv(fidelity="fast")
     windows = env.force_slope_windows
     obs, _ = env.reset(seed=2, options=FIXED)
     sl, ds, fs = env.obs_slices["force_slope"], env.obs_slices["depth"], env.obs_slices["force"]
     depths, forces = [], []
-    plan = [0.5] * 30 + [-0.5] * 3 + [0.2] * 2
+    plan = [0.5] * 40 + [-0.5] * 3 + [0.2] * 2
     for k, a in enumerate(plan):
         obs, *_ = env.step(np.array([a, 0.0]))
         d, f = obs[ds][0], -obs[fs][0]
-        if obs[env.obs_slices["contact"]][0] == 1.0 and (not depths or d > depths[-1]):
+        if (obs[env.obs_slices["contact"]][0] == 1.0 and d >= FORCE_SLOPE_START
+                and (not depths or d > depths[-1])):
             depths.append(d)
             forces.append(f)
             want = pressing_force_slopes(np.array(depths), np.array(forces), windows)
             np.testing.assert_allclose(obs[sl], want, rtol=1e-9, atol=1e-9)
-        elif k >= 30:
+        elif k >= 40:
             np.testing.assert_array_equal(obs[sl], want)
     assert len(depths) > 15 and np.all(obs[sl] != 0.0)
 
@@ -574,13 +575,24 @@ def test_force_threshold_withdraws_on_touching_the_bone():
 def test_slope_controller_reads_the_approach_and_stops_short_of_the_bone():
     """At `train` (the training preset, docs/cutting.md section 6a) the slope controller, which
     reads only the observation, withdraws before the bone and after most of the tissue: on the
-    nominal 5 mm tissue it stops with 0.1-1 mm left (observed 0.23 mm; the bounds: it saw the
-    stiffening of the last 1.5 mm, and it did not touch)."""
+    nominal 5 mm tissue it stops with 0.1-1 mm left (observed 0.31 mm; the bounds: it saw the
+    stiffening of the last 1.5 mm, and it did not touch), after slowing to its approach speed
+    (the slope passed its first threshold before the second)."""
     env = gym.make("BladeCut-v0", fidelity="train")
     pi = SlopePolicy(env)
-    infos = _run(env, pi, seed=3, options=dict(FIXED, tissue_thickness=5e-3))
-    assert infos[-1]["withdrawn"] and not infos[-1]["bone_touched"]
-    assert 0.1e-3 <= infos[-1]["uncut_thickness"] <= 1e-3
+    obs, _ = env.reset(seed=3, options=dict(FIXED, tissue_thickness=5e-3))
+    speeds = []
+    while True:
+        a = pi.predict(obs)[0]
+        speeds.append(float(a[0]))
+        obs, _r, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert info["withdrawn"] and not info["bone_touched"]
+    assert 0.1e-3 <= info["uncut_thickness"] <= 1e-3
+    first_back = speeds.index(-1.0)
+    assert speeds[first_back - 1] == pytest.approx(pi.approach_speed)
+    assert {pi.fast_speed, pi.speed, pi.approach_speed} <= {round(v, 6) for v in speeds}
 
 
 def test_two_phase_controller_slows_at_its_safe_depth():
@@ -623,6 +635,9 @@ def test_baselines_accept_batches_like_sb3_policies():
     (ForceThresholdPolicy, dict(rise=0.0), "rise"),
     (TwoPhasePolicy, dict(slow_speed=2.0), "slow_speed"),
     (SlopePolicy, dict(window=0.0), "window"),
+    (SlopePolicy, dict(window=0.3e-3), "window"),  # not one of the observation's windows
+    (SlopePolicy, dict(approach_speed=0.0), "approach_speed"),
+    (SlopePolicy, dict(approach_slope=-1.0), "approach_slope"),
     (OraclePolicy, dict(tolerance=-1e-6), "tolerance"),
 ])
 def test_baselines_bad_arguments_name_the_argument(cls, kwargs, name):

@@ -133,10 +133,59 @@ def test_recurrent_config_resolves():
      "n_timesteps"),
     ({"HalfCheetah-v5": TINY["BladeCut-v0"]}, "BladeCut-v0"),
     ([1, 2], "mapping"),
+    (_tiny(pretrain={"baseline": "oracle"}), r"pretrain\.baseline"),  # privileged
+    (_tiny(pretrain={"baseline": "slope", "stepz": 10}), "stepz"),
+    (_tiny(pretrain={"rounds": 0}), r"pretrain\.rounds"),
+    (_tiny(pretrain={"learning_rate": 0.0}), r"pretrain\.learning_rate"),
+    (_tiny(algo="recurrent_ppo", policy_kwargs={"net_arch": [16, 16], "lstm_hidden_size": 16},
+           pretrain={"baseline": "slope"}), "pretrain"),
 ])
 def test_bad_configs_name_the_problem(data, message):
     with pytest.raises(ValueError, match=message):
         parse_config(data, "tiny")
+
+
+def test_pretrain_section_resolves_and_round_trips():
+    """Absent or false: no warm start; given, every key filled in, and the resolved file
+    form parses to the same configuration."""
+    assert parse_config(TINY).pretrain is None
+    assert parse_config(_tiny(pretrain=False)).pretrain is None
+    c = parse_config(_tiny(pretrain={"baseline": "two_phase", "steps": 500}))
+    assert c.pretrain == {"baseline": "two_phase", "steps": 500, "rounds": 3, "epochs": 30,
+                          "batch_size": 256, "learning_rate": 1e-3}
+    assert parse_config(c.to_yaml_dict()) == c
+
+
+def test_warm_start_clones_the_baseline_into_the_policy():
+    """The warm start's fit: the policy's deterministic action on the labelled states is much
+    closer to the slope baseline's than the fresh policy's (RMS error below half of it), the
+    VecNormalize statistics counted the demonstrations, the value fit explains more than
+    nothing (relative RMS error < 1), and each DAgger round labelled more states. On `fast`,
+    a few episodes: the fit's quality on the real task is measured in docs/training.md."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from training.pretrain import collect, warm_start
+    from training.rollout import make_env
+
+    config = parse_config(_tiny(max_episode_steps=150, pretrain={
+        "baseline": "slope", "steps": 400, "rounds": 2, "epochs": 30, "batch_size": 64}))
+    venv = VecNormalize(DummyVecEnv([lambda: make_env(config)]), gamma=config.ppo["gamma"])
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", n_steps=64, batch_size=32,
+                policy_kwargs={"net_arch": [32, 32]})
+    demo = collect(config, "slope", 400, 0)
+    count0 = venv.obs_rms.count
+
+    def rms(m):
+        acts = m.predict(venv.normalize_obs(demo.obs), deterministic=True)[0]
+        return float(np.sqrt(np.mean((np.clip(acts, -1, 1) - demo.actions) ** 2)))
+
+    before = rms(model)
+    fit = warm_start(model, venv, config, 0)
+    assert venv.obs_rms.count == pytest.approx(count0 + demo.obs.shape[0])
+    assert rms(model) < 0.5 * before, (rms(model), before)
+    assert fit["action_rms"] < 0.5 * before and fit["value_rms_rel"] < 1.0
+    assert fit["labelled_states"] > demo.obs.shape[0]  # the DAgger round's states joined
 
 
 def test_config_reads_yaml_numbers_written_as_text():

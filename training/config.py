@@ -21,6 +21,8 @@ A file holds one mapping under the environment id, as rl-baselines3-zoo's
       test: {scenarios: 100, workers: 2, fidelities: [fast, default]}   # evaluation: held-out
                                         # test set, processes, presets (first: env_kwargs')
       torch_threads: 1
+      pretrain: {baseline: slope, steps: 20000, rounds: 3}   # optional (ppo): a warm start,
+                                        # cloning a baseline with DAgger (training.pretrain)
 
 Every key is checked: an unknown key, a wrong type or a value out of range raises
 ``ValueError`` naming the key (and the file); a missing file raises ``FileNotFoundError`` naming
@@ -77,7 +79,10 @@ _POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init", "ortho_init")
 _LSTM_KWARGS = ("lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm")
 _TOP = ("env_kwargs", "max_episode_steps", "n_envs", "vec_env", "normalize", "algo", "policy",
         "policy_kwargs", "n_timesteps", "seeds", "validation", "checkpoint_freq", "test",
-        "torch_threads", *PPO_DEFAULTS)
+        "torch_threads", "pretrain", *PPO_DEFAULTS)
+#: the pretrain section's keys and defaults (training.pretrain)
+PRETRAIN_DEFAULTS: dict[str, Any] = {"baseline": "slope", "steps": 20_000, "rounds": 3,
+                                     "epochs": 30, "batch_size": 256, "learning_rate": 1e-3}
 #: environment constructor arguments that are the evaluator's business, not the config's
 _RENDER_ARGS = ("render_mode", "width", "height", "camera_name", "camera_id",
                 "default_camera_config")
@@ -91,7 +96,8 @@ class RunConfig:
     ones, ``algo`` a key of :data:`ALGOS`, ``ppo`` every hyperparameter of :data:`PPO_DEFAULTS`
     (RecurrentPPO's are the same), ``normalize`` every key of ``NORMALIZE_DEFAULTS`` (None: no
     VecNormalize), ``policy_kwargs`` the YAML form (activation by name), ``test_fidelities``
-    the presets of the evaluation (the first is ``env_kwargs["fidelity"]``). Step counts are
+    the presets of the evaluation (the first is ``env_kwargs["fidelity"]``), ``pretrain``
+    every key of ``PRETRAIN_DEFAULTS`` (None: PPO starts from scratch). Step counts are
     environment steps summed over the ``n_envs`` environments.
     """
 
@@ -114,6 +120,7 @@ class RunConfig:
     test_workers: int
     test_fidelities: tuple[str, ...]
     torch_threads: int = 1
+    pretrain: dict[str, Any] | None = None
     env_id: str = field(default=ENV_ID)
 
     def to_yaml_dict(self) -> dict[str, Any]:
@@ -128,7 +135,8 @@ class RunConfig:
             "checkpoint_freq": self.checkpoint_freq,
             "test": {"scenarios": self.test_scenarios, "workers": self.test_workers,
                      "fidelities": list(self.test_fidelities)},
-            "torch_threads": self.torch_threads}
+            "torch_threads": self.torch_threads,
+            "pretrain": False if self.pretrain is None else dict(self.pretrain)}
         return {self.env_id: body}
 
     def sb3_policy_kwargs(self) -> dict[str, Any]:
@@ -335,6 +343,30 @@ def _fidelities(where: str, value, train_fidelity: str) -> tuple[str, ...]:
     return tuple(value)
 
 
+def _pretrain(where: str, value, algo: str) -> dict[str, Any] | None:
+    """The warm start's settings (None or False: none), for PPO only."""
+    from envs.baselines import BASELINES
+
+    if value is None or value is False:
+        return None
+    kw = _mapping(where, value)
+    _unknown(where, kw, PRETRAIN_DEFAULTS)
+    if algo != "ppo":
+        raise ValueError(f"{where} is for algo 'ppo' (an MlpPolicy), got algo {algo!r}")
+    names = sorted(set(BASELINES) - {"oracle"})
+    baseline = kw.get("baseline", PRETRAIN_DEFAULTS["baseline"])
+    if baseline not in names:
+        raise ValueError(f"{where}.baseline must be an observation-only baseline, one of "
+                         f"{names}, got {baseline!r}")
+    out: dict[str, Any] = {"baseline": baseline}
+    for k in ("steps", "rounds", "epochs", "batch_size"):
+        out[k] = _int(f"{where}.{k}", kw.get(k, PRETRAIN_DEFAULTS[k]), 1)
+    out["learning_rate"] = _float(f"{where}.learning_rate",
+                                  kw.get("learning_rate", PRETRAIN_DEFAULTS["learning_rate"]),
+                                  0.0, low_open=True)
+    return out
+
+
 # ---------------------------------------------------------------------------- loading
 def parse_config(data: Any, name: str = "config") -> RunConfig:
     """Validate a configuration in the file format (``{"BladeCut-v0": {...}}``); ``name``
@@ -395,7 +427,8 @@ def parse_config(data: Any, name: str = "config") -> RunConfig:
         test_scenarios=test["scenarios"], test_workers=test["workers"],
         test_fidelities=_fidelities(f"{key('test')}.fidelities", fidelities,
                                     env_kwargs["fidelity"]),
-        torch_threads=_int(key("torch_threads"), body.get("torch_threads", 1), 1))
+        torch_threads=_int(key("torch_threads"), body.get("torch_threads", 1), 1),
+        pretrain=_pretrain(key("pretrain"), body.get("pretrain"), algo))
 
 
 def load_config(path: str | Path) -> RunConfig:

@@ -63,6 +63,7 @@ from analytics.argtypes import integer
 from training.config import RunConfig, load_config, save_config
 from training.history import (RUN_STEPS, RunSteps, best_history_paths, cut_back,
                               monitor_time_offset)
+from training.pretrain import warm_start
 from training.rollout import (algo_class, check_model_archive, load_model,
                               load_vecnormalize, make_env)
 from training.scenarios import ScenarioCycle, scenario_set
@@ -357,6 +358,10 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
                 config.policy, venv, seed=seed, device="cpu", verbose=0,
                 tensorboard_log=str(seed_dir / "tb"), policy_kwargs=config.sb3_policy_kwargs(),
                 **config.sb3_ppo_kwargs())
+            if config.pretrain is not None:
+                fit = warm_start(model, venv, config, seed)
+                (seed_dir / "pretrain.json").write_text(json.dumps(
+                    {**config.pretrain, **fit}, indent=1))
         eval_env = _validation_env(config)
         closing.callback(_close, eval_env)
         stopper = StopOnRequest(stop or StopRequest())
