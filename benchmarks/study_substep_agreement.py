@@ -11,7 +11,7 @@ the blade force, |F_1 - F_n| / max(|F_1|, 1 mN) (max over components), over the 
 contact.
 
 Usage: python benchmarks/study_substep_agreement.py [--root CHECKOUT] [--fidelity fast]
-       [--steps 1500] [--seed 0] [--substeps 16]
+       [--steps 1500] [--seed 0] [--substeps 16] [--no-slicing]
 (``--root``: import ``envs`` from another checkout, e.g. ``git worktree add /tmp/base <commit>``.)
 """
 
@@ -26,11 +26,13 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ.setdefault(_v, "1")
 
 
-def agreement(fidelity: str, steps: int, seed: int = 0, substeps: int = 16):
+def agreement(fidelity: str, steps: int, seed: int = 0, substeps: int = 16,
+              slicing: bool = True):
     """The relative force difference (n,) of every FE step in contact of ``steps`` random-action
-    BladeCut-v0 steps (action space seeded with ``seed``) against the same step taken as
-    ``substeps`` sub-steps from the same state, and the count of sub-stepped steps that failed
-    to converge. ``TissueModel.step`` is wrapped for the run and restored after it."""
+    BladeCut-v0 steps (action space seeded with ``seed``; ``slicing`` False: the slicing action
+    set to 0, the same draws otherwise) against the same step taken as ``substeps`` sub-steps
+    from the same state, and the count of sub-stepped steps that failed to converge.
+    ``TissueModel.step`` is wrapped for the run and restored after it."""
     import gymnasium as gym
     import numpy as np
 
@@ -71,7 +73,10 @@ def agreement(fidelity: str, steps: int, seed: int = 0, substeps: int = 16):
         env.action_space.seed(seed)
         env.reset(seed=seed)
         for _ in range(steps):
-            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            a = env.action_space.sample()
+            if not slicing:
+                a[1] = 0.0
+            _, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 env.reset()
         env.close()
@@ -91,6 +96,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1500, help="env steps")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--substeps", type=int, default=16)
+    ap.add_argument("--no-slicing", action="store_true",
+                    help="the slicing action set to 0 (pressing and withdrawing only)")
     args = ap.parse_args()
     sys.path.insert(0, args.root)
     import numpy as np
@@ -99,9 +106,11 @@ def main() -> None:
 
     if not os.path.realpath(envs.__file__).startswith(os.path.realpath(args.root)):
         raise SystemExit(f"envs imported from {envs.__file__}, not from {args.root}")
-    rel, failed = agreement(args.fidelity, args.steps, args.seed, args.substeps)
+    rel, failed = agreement(args.fidelity, args.steps, args.seed, args.substeps,
+                            not args.no_slicing)
     print(f"# study_substep_agreement: {args.root}, {args.fidelity}, seed {args.seed}, "
-          f"{args.steps} env steps, 1 step vs {args.substeps} sub-steps")
+          f"{args.steps} env steps{', no slicing' if args.no_slicing else ''}, 1 step vs "
+          f"{args.substeps} sub-steps")
     print("| FE steps in contact | median | 90th pct | 95th pct | 99th pct | > 10% | > 30% | mean "
           "| sub-stepped failures |")
     print("|---|---|---|---|---|---|---|---|---|")

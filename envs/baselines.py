@@ -20,8 +20,8 @@
 The first four read the observation only (its layout from ``env.obs_slices``) and accept a batch
 of observations (n_envs, obs_dim) as from a vectorized environment. All five end an episode the
 environment's way, by withdrawing the blade above ``withdraw_height``; the decision to withdraw
-is kept in the observation itself (a negative previous pressing action), so they are
-stateless.
+is kept in the observation itself (a previous pressing action below -0.5; they withdraw at
+-1), so they are stateless.
 """
 
 from __future__ import annotations
@@ -47,7 +47,10 @@ class _ScriptedPolicy:
         return obs[self.obs_slices[name]]
 
     def _withdrawing(self, obs: NDArray[np.float64]) -> bool:
-        return bool(self._value(obs, "previous_action")[0] < 0.0)
+        # these policies withdraw at -1; -0.5, not 0, so that a policy cloned from them
+        # (training.pretrain) and run with exploration noise does not read a noisy slow press
+        # (0.04 +- 0.05) as its decision to withdraw
+        return bool(self._value(obs, "previous_action")[0] < -0.5)
 
     def _action(self, obs: NDArray[np.float64]) -> NDArray[np.float32]:
         """Press at ``speed`` until :meth:`_stop` says so, then withdraw at full speed."""

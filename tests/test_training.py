@@ -188,6 +188,21 @@ def test_warm_start_clones_the_baseline_into_the_policy():
     assert fit["labelled_states"] > demo.obs.shape[0]  # the DAgger round's states joined
 
 
+def test_training_with_a_warm_start_records_it(tmp_path):
+    """A run with a ``pretrain`` section writes the warm start's fit and the warm-started
+    policy's validation return (over the validation set, before PPO's first step) into
+    ``pretrain.json``, and trains on."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(max_episode_steps=150, pretrain={
+        "baseline": "slope", "steps": 300, "rounds": 1, "epochs": 5})))
+    assert train_main(["--config", str(cfg), "--out", str(tmp_path / "run"),
+                       "--no-progress-bar"]) == 0
+    rec = json.loads((tmp_path / "run" / "seed_0" / "pretrain.json").read_text())
+    assert rec["baseline"] == "slope" and rec["labelled_states"] > 0
+    assert np.isfinite(rec["validation_return"])
+    assert (tmp_path / "run" / "seed_0" / "model.zip").is_file()
+
+
 def test_config_reads_yaml_numbers_written_as_text():
     c = parse_config(_tiny(n_timesteps="1e3", learning_rate="3e-4", clip_range="lin_0.2"))
     assert c.n_timesteps == 1000 and c.ppo["learning_rate"] == 3e-4

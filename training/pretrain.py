@@ -16,8 +16,8 @@ normalization PPO will see: the VecNormalize statistics are first updated with t
 demonstrations, as if PPO had collected them. Cloning alone drifts: the withdrawal is one
 decision an episode, and a policy that takes it a little late meets states the baseline never
 showed it. DAgger (Ross, Gordon & Bagnell 2011) removes that: in each further round the
-policy runs its own episodes, the baseline labels the states it reached, and the fit goes on
-over all labels.
+policy runs its own episodes (with its exploration noise: the states PPO's rollouts reach),
+the baseline labels the states it reached, and the fit goes on over all labels.
 """
 
 from __future__ import annotations
@@ -139,8 +139,9 @@ def warm_start(model: Any, venv: Any, config: RunConfig, seed: int) -> dict[str,
     """Fit ``model``'s (PPO, MlpPolicy) action mean to the configuration's ``pretrain``
     baseline and its value to the baseline's discounted returns-to-go, after updating
     ``venv``'s VecNormalize statistics with the baseline's episodes (when it normalizes); then
-    ``rounds`` - 1 DAgger rounds: the policy's own deterministic episodes, labelled by the
-    baseline, join the action data and the fit goes on. Returns the fit: the action RMS error
+    ``rounds`` - 1 DAgger rounds: the policy's own episodes, sampled with its exploration noise
+    as PPO's rollouts will be, labelled by the baseline, join the action data and the fit goes
+    on. Returns the fit: the action RMS error
     over all labelled states, the value RMS error relative to the returns' standard deviation,
     the counts."""
     spec = config.pretrain
@@ -169,8 +170,8 @@ def warm_start(model: Any, venv: Any, config: RunConfig, seed: int) -> dict[str,
     xv, gv = x, g
     episodes = demo.episodes
 
-    def actor(obs):
-        return model.predict(normalize(obs), deterministic=True)[0]
+    def actor(obs):  # PPO's own sampling: the states its rollouts will reach, noise and all
+        return model.predict(normalize(obs), deterministic=False)[0]
 
     for _ in range(spec["rounds"] - 1):
         more = collect(config, spec["baseline"], spec["steps"], seed, actor, episodes)

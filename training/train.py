@@ -7,6 +7,8 @@ One run folder (``--out``, default ``out/runs/<config name>``) holds everything:
     versions.json       Python, library versions, platform, git commit
     seed_<s>/           one training run per seed of the configuration
       model.zip, vecnormalize.pkl         final policy and its VecNormalize statistics
+      pretrain.json                       with a ``pretrain`` section: the warm start's fit
+                                          and the warm-started policy's validation return
       best/best_model.zip, best/vecnormalize.pkl   best on the validation set (EvalCallback)
       best/history/                       every new best with its statistics, by step
       eval/evaluations.npz                validation returns, lengths, successes over time
@@ -56,8 +58,10 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import (DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize,
+                                              sync_envs_normalization)
 
 from analytics.argtypes import integer
 from training.config import RunConfig, load_config, save_config
@@ -360,10 +364,16 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
                 **config.sb3_ppo_kwargs())
             if config.pretrain is not None:
                 fit = warm_start(model, venv, config, seed)
-                (seed_dir / "pretrain.json").write_text(json.dumps(
-                    {**config.pretrain, **fit}, indent=1))
         eval_env = _validation_env(config)
         closing.callback(_close, eval_env)
+        if ckpt is None and config.pretrain is not None:  # the warm start's own validation
+            sync_envs_normalization(venv, eval_env)
+            eval_env.env_method("restart")
+            returns, _ = evaluate_policy(model, eval_env, config.validation_scenarios,
+                                         deterministic=True, return_episode_rewards=True)
+            (seed_dir / "pretrain.json").write_text(json.dumps(
+                {**config.pretrain, **fit, "validation_return": float(np.mean(returns))},
+                indent=1))
         stopper = StopOnRequest(stop or StopRequest())
         callbacks = [stopper, ValidationCallback(
             eval_env, n_eval_episodes=config.validation_scenarios,
