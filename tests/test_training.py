@@ -59,7 +59,7 @@ TINY_RECURRENT = _tiny(algo="recurrent_ppo",
 
 
 # ---------------------------------------------------------------------------- configuration
-@pytest.mark.parametrize("name", ["quick", "full", "quick_recurrent"])
+@pytest.mark.parametrize("name", ["quick", "full", "full_warm", "quick_recurrent"])
 def test_shipped_configs_load_and_round_trip(name, tmp_path):
     c = load_config(CONFIGS / f"{name}.yaml")
     assert c.env_kwargs["fidelity"] in ("fast", "train", "default", "accurate")
@@ -74,7 +74,7 @@ def test_full_config_has_three_seeds():
 
 
 def test_shipped_configs_evaluate_at_their_preset_and_default():
-    for name in ("quick", "full", "quick_recurrent"):
+    for name in ("quick", "full", "full_warm", "quick_recurrent"):
         c = load_config(CONFIGS / f"{name}.yaml")
         assert c.test_fidelities == (c.env_kwargs["fidelity"], "default"), name
     assert load_config(CONFIGS / "quick.yaml").algo == "ppo"  # make run stays PPO
@@ -201,6 +201,10 @@ def test_training_with_a_warm_start_records_it(tmp_path):
     assert rec["baseline"] == "slope" and rec["labelled_states"] > 0
     assert np.isfinite(rec["validation_return"])
     assert (tmp_path / "run" / "seed_0" / "model.zip").is_file()
+    # the report says where the policy started from
+    assert evaluate_main(["--run", str(tmp_path / "run"), "--scenarios", "2"]) == 0
+    text = (tmp_path / "run" / "report" / "summary.txt").read_text()
+    assert "warm-started from the slope baseline" in text
 
 
 def test_config_reads_yaml_numbers_written_as_text():

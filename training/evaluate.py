@@ -265,7 +265,9 @@ def evaluate(config: RunConfig, policies: dict[int, PolicySpec], out_dir: str | 
                        "training_fidelity": config.env_kwargs["fidelity"],
                        "fidelities": list(config.test_fidelities),
                        "wall_time_s": sum(sec["wall_time_s"] for sec in sections.values()),
-                       "workers": workers},
+                       "workers": workers,
+                       "warm_start": None if config.pretrain is None
+                       else config.pretrain["baseline"]},
         "fidelities": sections, "goal": {"met": all(met.values()), "met_at": met,
                                                "limits": dict(GOAL)},
         "scenarios": [{"index": s.index, "seed": s.seed, **s.options} for s in scenarios],

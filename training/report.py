@@ -365,8 +365,10 @@ def results_text(result: dict[str, Any], records: Records) -> str:
            f"{max(th):.2f} mm, every randomized parameter varied), the same for every "
            f"controller, at the fidelity presets {', '.join(ev['fidelities'])} (trained at "
            f"{ev['training_fidelity']}); policies deterministic ({result['algo']}), "
-           f"VecNormalize statistics frozen. Values: mean [95% CI over the scenarios: "
-           f"bootstrap; Wilson for the rates].",
+           f"VecNormalize statistics frozen"
+           + (f"; the policies were warm-started from the {ev['warm_start']} baseline "
+              f"(training.pretrain), which they must beat" if ev.get("warm_start") else "")
+           + ". Values: mean [95% CI over the scenarios: bootstrap; Wilson for the rates].",
            f"Goal (chip rate <= {100 * limits['max_chip_rate']:.0f}%, yield >= "
            f"{limits['min_yield']:.2f}, return CI above the best non-privileged baseline's, at "
            f"every fidelity): {'MET' if goal['met'] else 'NOT MET'} ("

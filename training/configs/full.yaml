@@ -4,7 +4,10 @@
 # `algo: recurrent_ppo` with `policy: MlpLstmPolicy` runs it with RecurrentPPO (quick_recurrent).
 # 200k, not more: quick's validation return peaked by 20k steps, so 10x that per seed is
 # ample for this observation; wall time on 2 cores in docs/training.md.
-# PPO settings: those of quick that did best on the validation set, with larger batches.
+# PPO settings: those of quick that did best on the validation set, with larger batches;
+# exploration noise log_std -2 (0.14 of the full press speed) and gamma 0.995 (a 2 s horizon),
+# which stopped the plunge of log_std -0.5 and gamma 0.99 (seed 0's validation returns,
+# docs/training.md "What limits it").
 BladeCut-v0:
   env_kwargs:
     fidelity: train
@@ -13,14 +16,14 @@ BladeCut-v0:
   vec_env: subproc
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   policy: MlpPolicy
-  policy_kwargs: {net_arch: [128, 128], activation_fn: tanh, log_std_init: -0.5}
+  policy_kwargs: {net_arch: [128, 128], activation_fn: tanh, log_std_init: -2.0}
   n_timesteps: 200000
   seeds: [0, 1, 2]
   learning_rate: lin_1.0e-4
   n_steps: 1024
   batch_size: 256
   n_epochs: 5
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.1
   ent_coef: 0.001
