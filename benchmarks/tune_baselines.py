@@ -4,8 +4,9 @@ For every grid point of each baseline (``envs.baselines``: force threshold, two-
 the table gives the mean return, the bone-touch and bone-chip rates, the cut fraction (cut
 depth / tissue thickness) and the success rate over the first ``--episodes`` scenarios of the
 validation set (``training.scenarios``; the test set is never used for tuning), in the
-registered task (``gym.make("BladeCut-v0")``: 10 s at most). The defaults of the baselines are
-the best mean return of this sweep at the chosen fidelity (docs/environment.md, "Baselines").
+registered task (``gym.make("BladeCut-v0")``: 10 s at most, or ``--max-episode-steps``). The defaults of the baselines are
+the best mean return of this sweep at the chosen fidelity, or one within its spread that cuts
+deeper (docs/environment.md, "Scripted baselines", says which).
 
 Usage: python benchmarks/tune_baselines.py [--fidelity default] [--episodes 12]
        [--only slope] [--max-episode-steps 400]
