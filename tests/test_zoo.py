@@ -29,13 +29,19 @@ def _shipped(stem: str) -> dict:
 
 
 def test_every_config_has_an_up_to_date_zoo_file():
-    stems = sorted(p.stem for p in zoo.CONFIG_DIR.glob("*.yaml"))
+    stems = sorted(p.stem for p in zoo.CONFIG_DIR.glob("*.yaml")
+                   if load_config(p).pretrain is None)  # (the zoo has no warm start)
     assert stems == sorted(zoo.ZOO_FILES)  # a new configuration needs its zoo file
     for stem, name in zoo.ZOO_FILES.items():
         config = load_config(zoo.CONFIG_DIR / f"{stem}.yaml")
         text = zoo.zoo_yaml(config, f"training/configs/{stem}.yaml")
         assert (zoo.HYPERPARAMS_DIR / name).read_text() == text, f"{name}: python -m training.zoo"
     assert zoo.main(["--check"]) == 0
+
+
+def test_a_warm_started_config_has_no_zoo_file():
+    with pytest.raises(ValueError, match="warm start"):
+        zoo.zoo_hyperparams(load_config(zoo.CONFIG_DIR / "full_warm.yaml"))
 
 
 @pytest.mark.parametrize("stem", sorted(zoo.ZOO_FILES))

@@ -36,7 +36,9 @@ __all__ = ["ZOO_ALGOS", "ZOO_FILES", "CONFIG_DIR", "HYPERPARAMS_DIR", "zoo_hyper
 #: the project's algo -> the zoo's name for it (``--algo``)
 ZOO_ALGOS = {"ppo": "ppo", "recurrent_ppo": "ppo_lstm"}
 
-#: configuration stem (training/configs/<stem>.yaml) -> its zoo file (training/hyperparams/)
+#: configuration stem (training/configs/<stem>.yaml) -> its zoo file (training/hyperparams/);
+#: every configuration without a warm start has one (the zoo has no ``pretrain``: a file
+#: without it would train another policy than the configuration)
 ZOO_FILES = {"quick": "ppo.yml", "full": "ppo_full.yml", "quick_recurrent": "ppo_lstm.yml"}
 
 CONFIG_DIR = Path(__file__).parent / "configs"
@@ -72,8 +74,12 @@ def zoo_hyperparams(config: RunConfig) -> dict[str, Any]:
 
     The episode limit goes into ``env_kwargs`` as ``max_episode_steps`` (``gym.make`` takes it:
     the same TimeLimit as the project's envs); hyperparameters that are None (SB3's "off") are
-    left out, since the zoo's schedule parser refuses None.
+    left out, since the zoo's schedule parser refuses None. A configuration with a warm start
+    (``pretrain``) has no zoo equivalent: ValueError.
     """
+    if config.pretrain is not None:
+        raise ValueError(f"{config.name}: the zoo has no warm start (pretrain); train it with "
+                         f"python -m training.train")
     policy_kwargs = dict(config.policy_kwargs)
     body: dict[str, Any] = {
         "env_kwargs": {**_changed_env_kwargs(config.env_kwargs),

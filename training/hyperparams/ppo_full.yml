@@ -13,12 +13,12 @@ BladeCut-v0:
     clip_obs: 10.0
     clip_reward: 10.0
   policy: MlpPolicy
-  policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-0.5)
+  policy_kwargs: dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-2.0)
   learning_rate: lin_1.0e-4
   n_steps: 1024
   batch_size: 256
   n_epochs: 5
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.1
   normalize_advantage: true
