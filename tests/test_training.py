@@ -9,6 +9,7 @@ The default run takes about a minute serial; the longer baseline evaluation is m
 from __future__ import annotations
 
 import json
+import pickle
 import math
 import os
 import re
@@ -201,6 +202,11 @@ def test_training_with_a_warm_start_records_it(tmp_path):
     assert rec["baseline"] == "slope" and rec["labelled_states"] > 0
     assert np.isfinite(rec["validation_return"])
     assert (tmp_path / "run" / "seed_0" / "model.zip").is_file()
+    # the normalization stays the warm start's: counted the demonstrations (one round: all
+    # the labelled states) and nothing of PPO's 256 steps
+    with open(tmp_path / "run" / "seed_0" / "vecnormalize.pkl", "rb") as f:
+        vn = pickle.load(f)
+    assert vn.obs_rms.count == pytest.approx(1e-4 + rec["labelled_states"])
     # the report says where the policy started from
     assert evaluate_main(["--run", str(tmp_path / "run"), "--scenarios", "2"]) == 0
     text = (tmp_path / "run" / "report" / "summary.txt").read_text()

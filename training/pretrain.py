@@ -17,7 +17,9 @@ demonstrations, as if PPO had collected them. Cloning alone drifts: the withdraw
 decision an episode, and a policy that takes it a little late meets states the baseline never
 showed it. DAgger (Ross, Gordon & Bagnell 2011) removes that: in each further round the
 policy runs its own episodes (with its exploration noise: the states PPO's rollouts reach),
-the baseline labels the states it reached, and the fit goes on over all labels.
+the baseline labels the states it reached, and the fit goes on over all labels. The value is
+then fitted again to the returns of the last round's episodes: PPO's first advantages need
+the value of the policy it starts from, sampled, not the baseline's.
 """
 
 from __future__ import annotations
@@ -118,14 +120,17 @@ def _returns_to_go(rewards: NDArray[np.float64], ends: NDArray[np.bool_],
 
 
 def _fit(policy, x, a, g, epochs: int, batch_size: int, opt, gen) -> None:
-    """Minibatch Adam on the action mean's squared error to ``a`` and, where ``g`` is given,
-    the value's squared error to it (relative to its standard deviation)."""
+    """Minibatch Adam on the action mean's squared error to ``a`` and the value's squared
+    error to ``g`` (relative to its standard deviation); either may be None (not fitted)."""
     n = x.shape[0]
     g_scale = (float(g.std()) or 1.0) if g is not None else 1.0
     policy.set_training_mode(True)
     for _ in range(epochs):
         for idx in torch.randperm(n, generator=gen).split(batch_size):
-            loss = ((policy.get_distribution(x[idx]).distribution.mean - a[idx]) ** 2).mean()
+            loss = torch.zeros(())
+            if a is not None:
+                mean = policy.get_distribution(x[idx]).distribution.mean
+                loss = loss + ((mean - a[idx]) ** 2).mean()
             if g is not None:
                 value = policy.predict_values(x[idx]).squeeze(-1)
                 loss = loss + (((value - g[idx]) / g_scale) ** 2).mean()
@@ -141,9 +146,9 @@ def warm_start(model: Any, venv: Any, config: RunConfig, seed: int) -> dict[str,
     ``venv``'s VecNormalize statistics with the baseline's episodes (when it normalizes); then
     ``rounds`` - 1 DAgger rounds: the policy's own episodes, sampled with its exploration noise
     as PPO's rollouts will be, labelled by the baseline, join the action data and the fit goes
-    on. Returns the fit: the action RMS error
-    over all labelled states, the value RMS error relative to the returns' standard deviation,
-    the counts."""
+    on; the value is then refitted to the returns of the last round's episodes (the cloned
+    policy's own). Returns the fit: the action RMS error over all labelled states, the value
+    RMS error relative to the returns' standard deviation, the counts."""
     spec = config.pretrain
     gamma = config.ppo["gamma"]
     demo = collect(config, spec["baseline"], spec["steps"], seed)
@@ -179,6 +184,13 @@ def warm_start(model: Any, venv: Any, config: RunConfig, seed: int) -> dict[str,
         x = torch.cat([x, tensor(normalize(more.obs))])
         a = torch.cat([a, tensor(more.actions)])
         _fit(policy, x, a, None, spec["epochs"], spec["batch_size"], opt, gen)
+    if spec["rounds"] > 1:
+        # the value PPO's first advantages need is the cloned policy's, sampled, not the
+        # baseline's: fitted to the returns of the last round's own episodes
+        rv = venv.normalize_reward(more.rewards) if hasattr(venv, "ret_rms") else more.rewards
+        xv = x[-more.obs.shape[0]:]
+        gv = tensor(_returns_to_go(rv, more.ends, gamma))
+        _fit(policy, xv, None, gv, spec["epochs"], spec["batch_size"], opt, gen)
     with torch.no_grad():
         mean = torch.clamp(policy.get_distribution(x).distribution.mean, -1.0, 1.0)
         value = policy.predict_values(xv).squeeze(-1)

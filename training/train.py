@@ -351,9 +351,12 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
         if config.normalize is not None:
             if ckpt is not None and ckpt[1] is not None:
                 venv = load_vecnormalize(ckpt[1], venv)
-                venv.training = True
             else:
                 venv = VecNormalize(venv, gamma=config.ppo["gamma"], **config.normalize)
+            # after a warm start the statistics stay the warm start's: the cloned policy is a
+            # function of the normalized observation, and statistics drifting with PPO's
+            # rollouts moved it into the bone within 25k steps (docs/training.md)
+            venv.training = config.pretrain is None
         if ckpt is not None:
             model = load_model(ckpt[0], config.algo, env=venv,
                                tensorboard_log=str(seed_dir / "tb"))
