@@ -580,10 +580,8 @@ class BladeCutEnv(gym.Env, EzPickle):
             self._history[1:] = self._history[:-1]  # (np.roll costs 10x more)
             self._history[0] = self._measured
         self._measured = self._measure(cs)
-        if self.force_slope_windows and self._contact_depth is not None:
-            depth = cs.depth - self._contact_depth
-            if depth >= FORCE_SLOPE_START:
-                self._record_press(depth, -self._measured[0])
+        if self.force_slope_windows and self._encoder_depth >= FORCE_SLOPE_START:
+            self._record_press(self._encoder_depth, -self._measured[0])
         self._prev_action = a
         if self.render_mode == "human":
             self.render()
@@ -621,6 +619,12 @@ class BladeCutEnv(gym.Env, EzPickle):
         n0, n1, n2 = self.np_random.standard_normal(3).tolist()
         return np.array([(fz - tz) + s * n0, (fy - ty) + s * n1, (fx - tx) + s * n2])
 
+    @property
+    def _encoder_depth(self) -> float:
+        """The z encoder's reading: blade travel since the first contact, m (0 before it)."""
+        c = self._contact_depth
+        return self._cs.depth - c if c is not None else 0.0
+
     def _record_press(self, depth: float, force: float) -> None:
         """Keep (depth, pressing force) of a period that took the blade deeper than before
         and refit the ``force_slope`` entries."""
@@ -644,9 +648,8 @@ class BladeCutEnv(gym.Env, EzPickle):
     def _get_obs(self) -> NDArray[np.float64]:
         cs = self._cs
         touched = self._contact_depth is not None
-        depth = cs.depth - self._contact_depth if touched else 0.0
-        obs = np.concatenate(([depth, float(touched), cs.x, cs.velocity[2], cs.velocity[0]],
-                              self._measured, self._prev_action, self._history.ravel(),
+        obs = np.concatenate(([self._encoder_depth, float(touched), cs.x, cs.velocity[2],
+                               cs.velocity[0]], self._measured, self._prev_action, self._history.ravel(),
                               self._slopes))
         # (np.clip's Python wrapper costs ~4x the two ufuncs)
         return np.minimum(np.maximum(obs, self._obs_low), self._obs_high)

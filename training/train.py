@@ -327,6 +327,19 @@ def _close(venv: VecEnv) -> None:
               f"({type(e).__name__}: {e})", file=sys.stderr)
 
 
+def _warm_start(model, venv: VecEnv, eval_env: VecEnv, config: RunConfig, seed: int,
+                seed_dir: Path) -> None:
+    """The configuration's warm start (:func:`training.pretrain.warm_start`), then the
+    warm-started policy's mean return on the validation set; both into ``pretrain.json``."""
+    fit = warm_start(model, venv, config, seed)
+    sync_envs_normalization(venv, eval_env)
+    eval_env.env_method("restart")
+    returns, _ = evaluate_policy(model, eval_env, config.validation_scenarios,
+                                 deterministic=True, return_episode_rewards=True)
+    (seed_dir / "pretrain.json").write_text(json.dumps(
+        {**config.pretrain, **fit, "validation_return": float(np.mean(returns))}, indent=1))
+
+
 def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = False,
                progress_bar: bool = True, stop: StopRequest | None = None) -> Path:
     """Train one seed into ``seed_dir`` (with ``resume``: continue from :func:`resume_point`,
@@ -357,6 +370,8 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
             # function of the normalized observation, and statistics drifting with PPO's
             # rollouts moved it into the bone within 25k steps (docs/training.md)
             venv.training = config.pretrain is None
+        eval_env = _validation_env(config)
+        closing.callback(_close, eval_env)
         if ckpt is not None:
             model = load_model(ckpt[0], config.algo, env=venv,
                                tensorboard_log=str(seed_dir / "tb"))
@@ -366,17 +381,7 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
                 tensorboard_log=str(seed_dir / "tb"), policy_kwargs=config.sb3_policy_kwargs(),
                 **config.sb3_ppo_kwargs())
             if config.pretrain is not None:
-                fit = warm_start(model, venv, config, seed)
-        eval_env = _validation_env(config)
-        closing.callback(_close, eval_env)
-        if ckpt is None and config.pretrain is not None:  # the warm start's own validation
-            sync_envs_normalization(venv, eval_env)
-            eval_env.env_method("restart")
-            returns, _ = evaluate_policy(model, eval_env, config.validation_scenarios,
-                                         deterministic=True, return_episode_rewards=True)
-            (seed_dir / "pretrain.json").write_text(json.dumps(
-                {**config.pretrain, **fit, "validation_return": float(np.mean(returns))},
-                indent=1))
+                _warm_start(model, venv, eval_env, config, seed, seed_dir)
         stopper = StopOnRequest(stop or StopRequest())
         callbacks = [stopper, ValidationCallback(
             eval_env, n_eval_episodes=config.validation_scenarios,
