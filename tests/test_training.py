@@ -60,7 +60,8 @@ TINY_RECURRENT = _tiny(algo="recurrent_ppo",
 
 
 # ---------------------------------------------------------------------------- configuration
-@pytest.mark.parametrize("name", ["quick", "full", "full_warm", "quick_recurrent"])
+@pytest.mark.parametrize("name", ["quick", "full", "full_warm", "full_residual",
+                                  "quick_recurrent"])
 def test_shipped_configs_load_and_round_trip(name, tmp_path):
     c = load_config(CONFIGS / f"{name}.yaml")
     assert c.env_kwargs["fidelity"] in ("fast", "train", "default", "accurate")
@@ -75,7 +76,7 @@ def test_full_config_has_three_seeds():
 
 
 def test_shipped_configs_evaluate_at_their_preset_and_default():
-    for name in ("quick", "full", "full_warm", "quick_recurrent"):
+    for name in ("quick", "full", "full_warm", "full_residual", "quick_recurrent"):
         c = load_config(CONFIGS / f"{name}.yaml")
         assert c.test_fidelities == (c.env_kwargs["fidelity"], "default"), name
     assert load_config(CONFIGS / "quick.yaml").algo == "ppo"  # make run stays PPO

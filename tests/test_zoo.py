@@ -29,8 +29,10 @@ def _shipped(stem: str) -> dict:
 
 
 def test_every_config_has_an_up_to_date_zoo_file():
-    stems = sorted(p.stem for p in zoo.CONFIG_DIR.glob("*.yaml")
-                   if load_config(p).pretrain is None)  # (the zoo has no warm start)
+    def in_zoo(c):  # the zoo has no warm start and no residual baseline
+        return c.pretrain is None and c.residual is None
+
+    stems = sorted(p.stem for p in zoo.CONFIG_DIR.glob("*.yaml") if in_zoo(load_config(p)))
     assert stems == sorted(zoo.ZOO_FILES)  # a new configuration needs its zoo file
     for stem, name in zoo.ZOO_FILES.items():
         config = load_config(zoo.CONFIG_DIR / f"{stem}.yaml")
@@ -39,9 +41,11 @@ def test_every_config_has_an_up_to_date_zoo_file():
     assert zoo.main(["--check"]) == 0
 
 
-def test_a_warm_started_config_has_no_zoo_file():
+def test_a_warm_started_or_residual_config_has_no_zoo_file():
     with pytest.raises(ValueError, match="warm start"):
         zoo.zoo_hyperparams(load_config(zoo.CONFIG_DIR / "full_warm.yaml"))
+    with pytest.raises(ValueError, match="residual"):
+        zoo.zoo_hyperparams(load_config(zoo.CONFIG_DIR / "full_residual.yaml"))
 
 
 @pytest.mark.parametrize("stem", sorted(zoo.ZOO_FILES))

@@ -23,6 +23,8 @@ A file holds one mapping under the environment id, as rl-baselines3-zoo's
       torch_threads: 1
       pretrain: {baseline: slope, steps: 20000, rounds: 3}   # optional (ppo): a warm start,
                                         # cloning a baseline with DAgger (training.pretrain)
+      residual: {baseline: slope, scale: [1.0, 0.0]}   # optional: the policy's action is a
+                                        # correction to a baseline's (training.residual)
 
 Every key is checked: an unknown key, a wrong type or a value out of range raises
 ``ValueError`` naming the key (and the file); a missing file raises ``FileNotFoundError`` naming
@@ -79,10 +81,14 @@ _POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init", "ortho_init")
 _LSTM_KWARGS = ("lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm")
 _TOP = ("env_kwargs", "max_episode_steps", "n_envs", "vec_env", "normalize", "algo", "policy",
         "policy_kwargs", "n_timesteps", "seeds", "validation", "checkpoint_freq", "test",
-        "torch_threads", "pretrain", *PPO_DEFAULTS)
+        "torch_threads", "pretrain", "residual", *PPO_DEFAULTS)
 #: the pretrain section's keys and defaults (training.pretrain)
 PRETRAIN_DEFAULTS: dict[str, Any] = {"baseline": "slope", "steps": 20_000, "rounds": 3,
                                      "epochs": 30, "batch_size": 256, "learning_rate": 1e-3}
+#: the residual section's keys and defaults (training.residual): no correction of the slice
+#: action by default, since exploration noise in the slicing speed changes the pressing force
+#: that the baseline reads (docs/training.md "Residual policy")
+RESIDUAL_DEFAULTS: dict[str, Any] = {"baseline": "slope", "scale": [1.0, 0.0]}
 #: environment constructor arguments that are the evaluator's business, not the config's
 _RENDER_ARGS = ("render_mode", "width", "height", "camera_name", "camera_id",
                 "default_camera_config")
@@ -97,7 +103,8 @@ class RunConfig:
     (RecurrentPPO's are the same), ``normalize`` every key of ``NORMALIZE_DEFAULTS`` (None: no
     VecNormalize), ``policy_kwargs`` the YAML form (activation by name), ``test_fidelities``
     the presets of the evaluation (the first is ``env_kwargs["fidelity"]``), ``pretrain``
-    every key of ``PRETRAIN_DEFAULTS`` (None: PPO starts from scratch). Step counts are
+    every key of ``PRETRAIN_DEFAULTS`` (None: PPO starts from scratch), ``residual`` every key
+    of ``RESIDUAL_DEFAULTS`` (None: the policy's action is the environment's). Step counts are
     environment steps summed over the ``n_envs`` environments.
     """
 
@@ -121,6 +128,7 @@ class RunConfig:
     test_fidelities: tuple[str, ...]
     torch_threads: int = 1
     pretrain: dict[str, Any] | None = None
+    residual: dict[str, Any] | None = None
     env_id: str = field(default=ENV_ID)
 
     def to_yaml_dict(self) -> dict[str, Any]:
@@ -136,7 +144,8 @@ class RunConfig:
             "test": {"scenarios": self.test_scenarios, "workers": self.test_workers,
                      "fidelities": list(self.test_fidelities)},
             "torch_threads": self.torch_threads,
-            "pretrain": False if self.pretrain is None else dict(self.pretrain)}
+            "pretrain": False if self.pretrain is None else dict(self.pretrain),
+            "residual": False if self.residual is None else dict(self.residual)}
         return {self.env_id: body}
 
     def sb3_policy_kwargs(self) -> dict[str, Any]:
@@ -367,6 +376,29 @@ def _pretrain(where: str, value, algo: str) -> dict[str, Any] | None:
     return out
 
 
+def _residual(where: str, value) -> dict[str, Any] | None:
+    """The residual policy's baseline and (press, slice) scales (None or False: none)."""
+    from training.residual import RESIDUAL_BASELINES
+
+    if value is None or value is False:
+        return None
+    kw = _mapping(where, value)
+    _unknown(where, kw, RESIDUAL_DEFAULTS)
+    baseline = kw.get("baseline", RESIDUAL_DEFAULTS["baseline"])
+    if baseline not in RESIDUAL_BASELINES:
+        raise ValueError(f"{where}.baseline must be an observation-only baseline, one of "
+                         f"{list(RESIDUAL_BASELINES)}, got {baseline!r}")
+    scale = kw.get("scale", RESIDUAL_DEFAULTS["scale"])
+    if not isinstance(scale, list) or len(scale) != 2:
+        raise ValueError(f"{where}.scale must be a [press, slice] pair of numbers in [0, 2], "
+                         f"got {scale!r}")
+    scale = [_float(f"{where}.scale[{i}]", v, 0.0, 2.0) for i, v in enumerate(scale)]
+    if not any(scale):
+        raise ValueError(f"{where}.scale must not be all zero (the policy would act on "
+                         f"nothing), got {scale!r}")
+    return {"baseline": baseline, "scale": scale}
+
+
 # ---------------------------------------------------------------------------- loading
 def parse_config(data: Any, name: str = "config") -> RunConfig:
     """Validate a configuration in the file format (``{"BladeCut-v0": {...}}``); ``name``
@@ -412,6 +444,11 @@ def parse_config(data: Any, name: str = "config") -> RunConfig:
     if "n_timesteps" not in body:
         raise ValueError(f"{key('n_timesteps')} is required (total environment steps per seed)")
     env_kwargs = _env_kwargs(key("env_kwargs"), body.get("env_kwargs", {}))
+    pretrain = _pretrain(key("pretrain"), body.get("pretrain"), algo)
+    residual = _residual(key("residual"), body.get("residual"))
+    if pretrain is not None and residual is not None:
+        raise ValueError(f"{where}: pretrain and residual exclude each other (a residual "
+                         f"policy starts at its baseline already)")
     return RunConfig(
         name=name,
         env_kwargs=env_kwargs,
@@ -428,7 +465,7 @@ def parse_config(data: Any, name: str = "config") -> RunConfig:
         test_fidelities=_fidelities(f"{key('test')}.fidelities", fidelities,
                                     env_kwargs["fidelity"]),
         torch_threads=_int(key("torch_threads"), body.get("torch_threads", 1), 1),
-        pretrain=_pretrain(key("pretrain"), body.get("pretrain"), algo))
+        pretrain=pretrain, residual=residual)
 
 
 def load_config(path: str | Path) -> RunConfig:

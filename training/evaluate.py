@@ -74,7 +74,7 @@ _CACHE: dict[Any, Any] = {}  # per worker process: the environment and the contr
 def _controller(config: RunConfig, label: str, spec: PolicySpec | str, env) -> Controller:
     key = (label, str(spec))
     if key not in _CACHE:
-        _CACHE[key] = controller_for(spec, env, config.algo)
+        _CACHE[key] = controller_for(spec, env, config.algo, config.residual)
     return _CACHE[key]
 
 
@@ -267,7 +267,9 @@ def evaluate(config: RunConfig, policies: dict[int, PolicySpec], out_dir: str | 
                        "wall_time_s": sum(sec["wall_time_s"] for sec in sections.values()),
                        "workers": workers,
                        "warm_start": None if config.pretrain is None
-                       else config.pretrain["baseline"]},
+                       else config.pretrain["baseline"],
+                       "residual_on": None if config.residual is None
+                       else config.residual["baseline"]},
         "fidelities": sections, "goal": {"met": all(met.values()), "met_at": met,
                                                "limits": dict(GOAL)},
         "scenarios": [{"index": s.index, "seed": s.seed, **s.options} for s in scenarios],

@@ -98,7 +98,7 @@ def cut_frame(config: RunConfig, spec: PolicySpec | str, scenarios: list[Scenari
     k = int(np.argmax(rec.depth))
     env = make_env(config, render_mode="rgb_array")
     try:
-        ctrl = controller_for(spec, env, config.algo)
+        ctrl = controller_for(spec, env, config.algo, config.residual)
         obs, _ = env.reset(seed=s.seed, options=dict(s.options))
         ctrl.reset()
         for _ in range(k):
@@ -368,6 +368,9 @@ def results_text(result: dict[str, Any], records: Records) -> str:
            f"VecNormalize statistics frozen"
            + (f"; the policies were warm-started from the {ev['warm_start']} baseline "
               f"(training.pretrain), which they must beat" if ev.get("warm_start") else "")
+           + (f"; the policies' actions are corrections to the {ev['residual_on']} "
+              f"baseline's (training.residual), which they must beat"
+              if ev.get("residual_on") else "")
            + ". Values: mean [95% CI over the scenarios: bootstrap; Wilson for the rates].",
            f"Goal (chip rate <= {100 * limits['max_chip_rate']:.0f}%, yield >= "
            f"{limits['min_yield']:.2f}, return CI above the best non-privileged baseline's, at "

@@ -31,7 +31,7 @@ from training.scenarios import Scenario
 
 __all__ = ["Controller", "PolicySpec", "EpisodeRecord", "END_REASONS", "algo_class",
            "baseline_controller", "check_model_archive", "load_model", "load_vecnormalize",
-           "load_policy", "controller_for", "make_env", "run_episode"]
+           "load_policy", "controller_for", "make_env", "make_policy_env", "run_episode"]
 
 #: a trained policy on disk: (model .zip, VecNormalize .pkl or None)
 PolicySpec = tuple[Path, Path | None]
@@ -74,6 +74,18 @@ def make_env(config: RunConfig, render_mode: str | None = None,
         kwargs["fidelity"] = fidelity
     return gym.make(f"envs:{config.env_id}", max_episode_steps=config.max_episode_steps,
                     render_mode=render_mode, **kwargs)
+
+
+def make_policy_env(config: RunConfig) -> gym.Env:
+    """The environment the configuration's policy acts in: :func:`make_env`, and with a
+    ``residual`` section inside ``training.residual.ResidualAction`` (the policy's actions are
+    corrections to the baseline's)."""
+    env = make_env(config)
+    if config.residual is None:
+        return env
+    from training.residual import ResidualAction
+
+    return ResidualAction(env, config.residual["baseline"], config.residual["scale"])
 
 
 class _Baseline:
@@ -222,12 +234,19 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None, en
     return _Policy(model, normalize)
 
 
-def controller_for(spec: PolicySpec | str, env: gym.Env, algo: str = "ppo") -> Controller:
+def controller_for(spec: PolicySpec | str, env: gym.Env, algo: str = "ppo",
+                   residual: dict[str, Any] | None = None) -> Controller:
     """The controller of ``spec`` on ``env``: a baseline's name or a trained policy's files
-    (a model of ``algo``)."""
+    (a model of ``algo``; with ``residual``, a configuration's residual section, composed with
+    its baseline as in training)."""
     if isinstance(spec, str):
         return baseline_controller(spec, env)
-    return load_policy(spec[0], spec[1], env, algo)
+    policy = load_policy(spec[0], spec[1], env, algo)
+    if residual is None:
+        return policy
+    from training.residual import ResidualController
+
+    return ResidualController(policy, env, residual["baseline"], residual["scale"])
 
 
 @dataclass

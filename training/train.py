@@ -68,8 +68,9 @@ from training.config import RunConfig, load_config, save_config
 from training.history import (RUN_STEPS, RunSteps, best_history_paths, cut_back,
                               monitor_time_offset)
 from training.pretrain import warm_start
+from training.residual import start_at_baseline
 from training.rollout import (algo_class, check_model_archive, load_model,
-                              load_vecnormalize, make_env)
+                              load_vecnormalize, make_policy_env)
 from training.scenarios import ScenarioCycle, scenario_set
 
 __all__ = ["train", "train_seed", "library_versions", "resume_point", "saved_steps",
@@ -270,7 +271,7 @@ def _monitored_env(config: RunConfig, monitor_file: str, start: int, t_offset: f
     if worker:
         for s in _STOP_SIGNALS:
             signal.signal(s, signal.SIG_IGN)
-    env = Monitor(RunSteps(make_env(config), config.n_envs, start), monitor_file,
+    env = Monitor(RunSteps(make_policy_env(config), config.n_envs, start), monitor_file,
                   override_existing=start == 0, info_keywords=(RUN_STEPS,))
     env.t_start -= t_offset
     return env
@@ -278,7 +279,7 @@ def _monitored_env(config: RunConfig, monitor_file: str, start: int, t_offset: f
 
 def _validation_env(config: RunConfig) -> VecEnv:
     scenarios = scenario_set("validation", config.validation_scenarios, config.env_kwargs)
-    venv = DummyVecEnv([lambda: ScenarioCycle(Monitor(make_env(config)), scenarios)])
+    venv = DummyVecEnv([lambda: ScenarioCycle(Monitor(make_policy_env(config)), scenarios)])
     if config.normalize is None:
         return venv
     return VecNormalize(venv, training=False, norm_reward=False,
@@ -382,6 +383,8 @@ def train_seed(config: RunConfig, seed: int, seed_dir: Path, *, resume: bool = F
                 **config.sb3_ppo_kwargs())
             if config.pretrain is not None:
                 _warm_start(model, venv, eval_env, config, seed, seed_dir)
+            if config.residual is not None:
+                start_at_baseline(model.policy)
         stopper = StopOnRequest(stop or StopRequest())
         callbacks = [stopper, ValidationCallback(
             eval_env, n_eval_episodes=config.validation_scenarios,

@@ -37,8 +37,9 @@ __all__ = ["ZOO_ALGOS", "ZOO_FILES", "CONFIG_DIR", "HYPERPARAMS_DIR", "zoo_hyper
 ZOO_ALGOS = {"ppo": "ppo", "recurrent_ppo": "ppo_lstm"}
 
 #: configuration stem (training/configs/<stem>.yaml) -> its zoo file (training/hyperparams/);
-#: every configuration without a warm start has one (the zoo has no ``pretrain``: a file
-#: without it would train another policy than the configuration)
+#: every configuration without a warm start or a residual baseline has one (the zoo has no
+#: ``pretrain`` or ``residual``: a file without them would train another policy than the
+#: configuration)
 ZOO_FILES = {"quick": "ppo.yml", "full": "ppo_full.yml", "quick_recurrent": "ppo_lstm.yml"}
 
 CONFIG_DIR = Path(__file__).parent / "configs"
@@ -80,6 +81,9 @@ def zoo_hyperparams(config: RunConfig) -> dict[str, Any]:
     if config.pretrain is not None:
         raise ValueError(f"{config.name}: the zoo has no warm start (pretrain); train it with "
                          f"python -m training.train")
+    if config.residual is not None:
+        raise ValueError(f"{config.name}: the zoo file would train the policy without its "
+                         f"residual baseline (residual); train it with python -m training.train")
     policy_kwargs = dict(config.policy_kwargs)
     body: dict[str, Any] = {
         "env_kwargs": {**_changed_env_kwargs(config.env_kwargs),

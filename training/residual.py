@@ -1,0 +1,125 @@
+"""Residual reinforcement learning on a scripted baseline (the config's ``residual`` section,
+docs/training.md "Residual policy").
+
+The learned policy does not command the blade directly: its action is a correction added to
+the action of an observation-only baseline (``envs.baselines``), ``a = clip(a_base(o) + scale
+r(o))`` with the policy's output ``r`` in [-1, 1]. This is residual policy learning (Silver et
+al. 2018, "Residual Policy Learning", arXiv:1812.06298; Johannink et al. 2019, "Residual
+Reinforcement Learning for Robot Control", ICRA): the policy starts at the baseline's
+behaviour (its action mean starts at zero) and PPO can only move it where the return is
+higher, instead of first rediscovering how to find the bone without chipping it. Both parts
+read the same raw observation, so the composed controller is a function of the observation
+alone, as the baselines are; the report names the baseline, and the goal asks the composed
+controller to beat it.
+
+:class:`ResidualAction` is the training side (a wrapper: PPO's actions are the residuals),
+:class:`ResidualController` the evaluation side (a trained policy's controller composed with
+the baseline's); both compose through :func:`compose_action`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from analytics.validation import in_range
+from envs.baselines import BASELINES
+
+__all__ = ["RESIDUAL_BASELINES", "compose_action", "start_at_baseline", "ResidualAction",
+           "ResidualController"]
+
+#: the baselines a residual may start from: the observation-only ones (the oracle reads the
+#: simulator's state, which a deployable policy cannot)
+RESIDUAL_BASELINES = tuple(k for k in BASELINES if k != "oracle")
+
+
+def _baseline(name: str, env: gym.Env):
+    if name not in RESIDUAL_BASELINES:
+        raise ValueError(f"residual baseline must be one of {list(RESIDUAL_BASELINES)}, "
+                         f"got {name!r}")
+    return BASELINES[name](env)
+
+
+def compose_action(base: NDArray[np.floating], residual: NDArray[np.floating],
+                   scale: NDArray[np.float64], space: gym.spaces.Box) -> NDArray[np.float32]:
+    """``clip(base + scale * clip(residual, -1, 1))`` to ``space``: the action the environment
+    receives, shape ``space.shape`` (``scale`` per action component). The residual is clipped
+    first, as PPO's actions are to their space, so that ``scale`` bounds the correction."""
+    r = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
+    return np.clip(np.asarray(base, dtype=np.float64) + scale * r,
+                   space.low, space.high).astype(np.float32)
+
+
+def _scale(scale) -> NDArray[np.float64]:
+    """(press, slice) residual scales, each in [0, 2]."""
+    s = np.asarray(scale, dtype=np.float64)
+    if s.shape != (2,):
+        raise ValueError(f"scale must be a (press, slice) pair, got {scale!r}")
+    for name, v in zip(("scale[0] (press)", "scale[1] (slice)"), s):
+        in_range(name, float(v), 0.0, 2.0, low_open=False, high_open=False)
+    return s
+
+
+class ResidualAction(gym.Wrapper):
+    """The environment as a residual policy sees it: :meth:`step` takes the residual ``r``
+    (the action space stays the environment's Box [-1, 1]^2) and steps the environment with
+    :func:`compose_action` of the ``baseline``'s action (a key of :data:`RESIDUAL_BASELINES`,
+    default settings, on the last raw observation) and ``r``. ``scale`` in (0, 2]: 2 lets a
+    residual turn any baseline action into any other. ``info["base_action"]`` is the
+    baseline's action of the step."""
+
+    def __init__(self, env: gym.Env, baseline: str, scale: float):
+        super().__init__(env)
+        self.baseline = _baseline(baseline, env)
+        self.scale = _scale(scale)
+        self._obs: NDArray[np.float64] | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("ResidualAction.step called before reset")
+        base = self.baseline.predict(self._obs)[0]
+        obs, reward, terminated, truncated, info = self.env.step(
+            compose_action(base, action, self.scale, self.action_space))
+        self._obs = obs
+        info["base_action"] = base
+        return obs, reward, terminated, truncated, info
+
+
+class ResidualController:
+    """A trained residual policy as a ``training.rollout.Controller``: the ``policy``
+    controller's action (raw observation -> residual) composed with the ``baseline``'s on the
+    (single) environment ``env``."""
+
+    def __init__(self, policy, env: gym.Env, baseline: str, scale: float):
+        self.policy, self.env = policy, env
+        self.baseline = _baseline(baseline, env)
+        self.scale = _scale(scale)
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def __call__(self, obs: NDArray[np.float64]) -> NDArray[np.float32]:
+        return compose_action(self.baseline.predict(obs)[0], self.policy(obs), self.scale,
+                              self.env.action_space)
+
+
+def start_at_baseline(policy) -> None:
+    """Zero the action head of a stable-baselines3 actor-critic ``policy`` (its
+    ``action_net``), so that its action mean is 0 for every observation: the composed
+    controller starts exactly at the baseline's behaviour. (SB3's own initialization, an
+    orthogonal matrix of gain 0.01, gives residuals of a few hundredths, which already double
+    the slope baseline's 0.04 approach speed.) The weights still receive gradients: the head's
+    gradient is the advantage times the hidden features, which are not zero."""
+    import torch
+
+    with torch.no_grad():
+        policy.action_net.weight.zero_()
+        policy.action_net.bias.zero_()
