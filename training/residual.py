@@ -19,6 +19,7 @@ the baseline's); both compose through :func:`compose_action`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -53,7 +54,7 @@ def compose_action(base: NDArray[np.floating], residual: NDArray[np.floating],
                    space.low, space.high).astype(np.float32)
 
 
-def _scale(scale) -> NDArray[np.float64]:
+def _scale(scale: Sequence[float]) -> NDArray[np.float64]:
     """(press, slice) residual scales, each in [0, 2]."""
     s = np.asarray(scale, dtype=np.float64)
     if s.shape != (2,):
@@ -67,11 +68,12 @@ class ResidualAction(gym.Wrapper):
     """The environment as a residual policy sees it: :meth:`step` takes the residual ``r``
     (the action space stays the environment's Box [-1, 1]^2) and steps the environment with
     :func:`compose_action` of the ``baseline``'s action (a key of :data:`RESIDUAL_BASELINES`,
-    default settings, on the last raw observation) and ``r``. ``scale`` in (0, 2]: 2 lets a
-    residual turn any baseline action into any other. ``info["base_action"]`` is the
-    baseline's action of the step."""
+    default settings, on the last raw observation) and ``r``. ``scale``: the (press, slice)
+    factors, each in [0, 2] (2 lets a residual turn any baseline action into any other, 0
+    leaves that component the baseline's). ``info["base_action"]`` is the baseline's action
+    of the step."""
 
-    def __init__(self, env: gym.Env, baseline: str, scale: float):
+    def __init__(self, env: gym.Env, baseline: str, scale: Sequence[float]):
         super().__init__(env)
         self.baseline = _baseline(baseline, env)
         self.scale = _scale(scale)
@@ -96,9 +98,9 @@ class ResidualAction(gym.Wrapper):
 class ResidualController:
     """A trained residual policy as a ``training.rollout.Controller``: the ``policy``
     controller's action (raw observation -> residual) composed with the ``baseline``'s on the
-    (single) environment ``env``."""
+    (single) environment ``env``, with the (press, slice) factors ``scale``."""
 
-    def __init__(self, policy, env: gym.Env, baseline: str, scale: float):
+    def __init__(self, policy, env: gym.Env, baseline: str, scale: Sequence[float]):
         self.policy, self.env = policy, env
         self.baseline = _baseline(baseline, env)
         self.scale = _scale(scale)
