@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from analytics.validation import in_range
 
 __all__ = ["PlungePolicy", "ForceThresholdPolicy", "TwoPhasePolicy", "SlopePolicy",
-           "OraclePolicy", "BASELINES", "evaluate"]
+           "OraclePolicy", "BASELINES", "OBSERVATION_ONLY", "evaluate"]
 
 
 class _ScriptedPolicy:
@@ -242,6 +242,9 @@ class OraclePolicy(_ScriptedPolicy):
 #: the baselines by name (constructors taking the environment)
 BASELINES = {"plunge": PlungePolicy, "threshold": ForceThresholdPolicy,
              "two_phase": TwoPhasePolicy, "slope": SlopePolicy, "oracle": OraclePolicy}
+#: the baselines that read the observation alone (the oracle reads the simulator's state,
+#: which a deployable controller cannot): the ones a policy may be cloned from or built on
+OBSERVATION_ONLY = tuple(k for k in BASELINES if k != "oracle")
 
 
 def evaluate(env, policy, episodes: int = 20, seed: int = 0) -> dict[str, float]:

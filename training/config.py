@@ -354,7 +354,7 @@ def _fidelities(where: str, value, train_fidelity: str) -> tuple[str, ...]:
 
 def _pretrain(where: str, value, algo: str) -> dict[str, Any] | None:
     """The warm start's settings (None or False: none), for PPO only."""
-    from envs.baselines import BASELINES
+    from envs.baselines import OBSERVATION_ONLY
 
     if value is None or value is False:
         return None
@@ -362,7 +362,7 @@ def _pretrain(where: str, value, algo: str) -> dict[str, Any] | None:
     _unknown(where, kw, PRETRAIN_DEFAULTS)
     if algo != "ppo":
         raise ValueError(f"{where} is for algo 'ppo' (an MlpPolicy), got algo {algo!r}")
-    names = sorted(set(BASELINES) - {"oracle"})
+    names = sorted(OBSERVATION_ONLY)
     baseline = kw.get("baseline", PRETRAIN_DEFAULTS["baseline"])
     if baseline not in names:
         raise ValueError(f"{where}.baseline must be an observation-only baseline, one of "

@@ -27,14 +27,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from analytics.validation import in_range
-from envs.baselines import BASELINES
+from envs.baselines import BASELINES, OBSERVATION_ONLY
 
 __all__ = ["RESIDUAL_BASELINES", "compose_action", "start_at_baseline", "ResidualAction",
            "ResidualController"]
 
-#: the baselines a residual may start from: the observation-only ones (the oracle reads the
-#: simulator's state, which a deployable policy cannot)
-RESIDUAL_BASELINES = tuple(k for k in BASELINES if k != "oracle")
+#: the baselines a residual may start from: the observation-only ones
+RESIDUAL_BASELINES = OBSERVATION_ONLY
 
 
 def _baseline(name: str, env: gym.Env):
