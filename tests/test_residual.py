@@ -13,8 +13,8 @@ import yaml
 
 from envs.baselines import SlopePolicy
 from training.config import parse_config
-from training.residual import (RESIDUAL_BASELINES, ResidualAction, ResidualController,
-                               compose_action, start_at_baseline)
+from training.residual import (RESIDUAL_BASELINES, RESIDUAL_FORMS, ResidualAction,
+                               ResidualController, compose_action, start_at_baseline)
 
 SPACE = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 TINY = {"env_kwargs": {"fidelity": "fast"}, "max_episode_steps": 150, "n_envs": 1,
@@ -39,6 +39,23 @@ def test_compose_action_adds_the_scaled_clipped_residual_and_clips_to_the_space(
     np.testing.assert_allclose(compose_action([1.0, 0.5], [0.5, 1.0], np.array([1.0, 1.0]),
                                               SPACE), [1.0, 1.0])
     assert compose_action([0.0, 0.0], [0.0, 0.0], scale, SPACE).dtype == np.float32
+
+
+def test_compose_action_multiplicative_is_a_bounded_speed_factor():
+    scale = np.array([1.0, 0.0])
+    act = lambda base, r: compose_action(base, r, scale, SPACE, "multiplicative")  # noqa: E731
+    # 0.04 e^0.5 = 0.065949 (float32: 1e-7); the slice factor is e^0 = 1 at scale 0
+    np.testing.assert_allclose(act([0.04, 0.3], [0.5, 0.9]), [0.04 * np.exp(0.5), 0.3],
+                               rtol=0, atol=1e-7)
+    # the residual is clipped first: 5 counts as 1 (at most e times the baseline's speed)
+    np.testing.assert_allclose(act([0.04, 0.0], [5.0, 0.0]), [0.04 * np.e, 0.0], atol=1e-7)
+    np.testing.assert_allclose(act([0.04, 0.0], [-5.0, 0.0]), [0.04 / np.e, 0.0], atol=1e-7)
+    # a zero base action stays zero; a full-speed one cannot exceed the space
+    np.testing.assert_array_equal(act([0.0, 0.0], [1.0, 1.0]), [0.0, 0.0])
+    np.testing.assert_array_equal(act([1.0, 0.0], [1.0, 0.0]), [1.0, 0.0])
+    np.testing.assert_array_equal(act([-1.0, 0.0], [1.0, 0.0]), [-1.0, 0.0])
+    with pytest.raises(ValueError, match="form must be one of"):
+        compose_action([0.0, 0.0], [0.0, 0.0], scale, SPACE, "exponential")
 
 
 @pytest.mark.parametrize("scale, message", [
@@ -70,15 +87,16 @@ def _episode(env, act, seed=7, steps=400):
     return np.array(forces)
 
 
-def test_a_zero_residual_is_the_baseline_and_wrapper_and_controller_agree():
+@pytest.mark.parametrize("form", RESIDUAL_FORMS)
+def test_a_zero_residual_is_the_baseline_and_wrapper_and_controller_agree(form):
     """With a zero residual the wrapped environment runs the slope baseline's episode bit for
     bit; with a nonzero one the wrapper (training) and the controller (evaluation) send the
-    same actions, so the policy is evaluated as it was trained."""
+    same actions, so the policy is evaluated as it was trained (either form)."""
     plain = gym.make("BladeCut-v0", fidelity="fast", max_episode_steps=400)
     base = SlopePolicy(plain)
     ref = _episode(plain, lambda o: base.predict(o)[0])
     wrapped = ResidualAction(gym.make("BladeCut-v0", fidelity="fast", max_episode_steps=400),
-                             "slope", (2.0, 0.0))
+                             "slope", (2.0, 0.0), form)
     zero = _episode(wrapped, lambda o: np.zeros(2, dtype=np.float32))
     np.testing.assert_array_equal(zero, ref)
     assert len(ref) > 50  # a whole cut, not a few steps of free travel
@@ -94,7 +112,7 @@ def test_a_zero_residual_is_the_baseline_and_wrapper_and_controller_agree():
             return residual(o)
 
     trained = _episode(wrapped, residual)
-    ctrl = ResidualController(_Policy(), plain, "slope", (2.0, 0.0))
+    ctrl = ResidualController(_Policy(), plain, "slope", (2.0, 0.0), form)
     evaluated = _episode(plain, ctrl)
     np.testing.assert_array_equal(evaluated, trained)
     assert not np.array_equal(trained[:len(ref)], ref[:len(trained)])  # the residual acted
@@ -124,12 +142,15 @@ def test_start_at_baseline_zeroes_the_action_mean_and_keeps_it_trainable():
 def test_residual_section_resolves_round_trips_and_excludes_a_warm_start():
     assert _config().residual is None and _config(residual=False).residual is None
     c = _config(residual={})
-    assert c.residual == {"baseline": "slope", "scale": [1.0, 0.0]}
+    assert c.residual == {"baseline": "slope", "scale": [1.0, 0.0], "form": "additive"}
     assert parse_config(c.to_yaml_dict(), "tiny") == c
+    m = _config(residual={"form": "multiplicative"})
+    assert m.residual["form"] == "multiplicative" and parse_config(m.to_yaml_dict(), "tiny") == m
     for bad, message in [({"baseline": "oracle"}, r"residual\.baseline"),
                          ({"scale": [0.0, 0.0]}, "all zero"),
                          ({"scale": [3.0, 0.0]}, r"residual\.scale\[0\]"),
-                         ({"scale": 1.0}, "pair"), ({"scael": [1, 0]}, "scael")]:
+                         ({"scale": 1.0}, "pair"), ({"scael": [1, 0]}, "scael"),
+                         ({"form": "log"}, r"residual\.form")]:
         with pytest.raises(ValueError, match=message):
             _config(residual=bad)
     with pytest.raises(ValueError, match="exclude"):

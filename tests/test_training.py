@@ -60,8 +60,15 @@ TINY_RECURRENT = _tiny(algo="recurrent_ppo",
 
 
 # ---------------------------------------------------------------------------- configuration
-@pytest.mark.parametrize("name", ["quick", "full", "full_warm", "full_residual",
-                                  "quick_recurrent"])
+#: every shipped config (a new one is checked without being listed)
+SHIPPED = sorted(p.stem for p in CONFIGS.glob("*.yaml"))
+
+
+def test_the_shipped_configs_are_found():
+    assert {"quick", "full", "full_residual", "full_residual_factor"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_configs_load_and_round_trip(name, tmp_path):
     c = load_config(CONFIGS / f"{name}.yaml")
     assert c.env_kwargs["fidelity"] in ("fast", "train", "default", "accurate")
@@ -76,7 +83,7 @@ def test_full_config_has_three_seeds():
 
 
 def test_shipped_configs_evaluate_at_their_preset_and_default():
-    for name in ("quick", "full", "full_warm", "full_residual", "quick_recurrent"):
+    for name in SHIPPED:
         c = load_config(CONFIGS / f"{name}.yaml")
         assert c.test_fidelities == (c.env_kwargs["fidelity"], "default"), name
     assert load_config(CONFIGS / "quick.yaml").algo == "ppo"  # make run stays PPO

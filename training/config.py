@@ -23,8 +23,9 @@ A file holds one mapping under the environment id, as rl-baselines3-zoo's
       torch_threads: 1
       pretrain: {baseline: slope, steps: 20000, rounds: 3}   # optional (ppo): a warm start,
                                         # cloning a baseline with DAgger (training.pretrain)
-      residual: {baseline: slope, scale: [1.0, 0.0]}   # optional: the policy's action is a
-                                        # correction to a baseline's (training.residual)
+      residual: {baseline: slope, scale: [1.0, 0.0], form: additive}   # optional: the
+                                        # policy's action is a correction to a baseline's,
+                                        # added or a speed factor (training.residual)
 
 Every key is checked: an unknown key, a wrong type or a value out of range raises
 ``ValueError`` naming the key (and the file); a missing file raises ``FileNotFoundError`` naming
@@ -88,7 +89,8 @@ PRETRAIN_DEFAULTS: dict[str, Any] = {"baseline": "slope", "steps": 20_000, "roun
 #: the residual section's keys and defaults (training.residual): no correction of the slice
 #: action by default, since exploration noise in the slicing speed changes the pressing force
 #: that the baseline reads (docs/training.md "Residual policy")
-RESIDUAL_DEFAULTS: dict[str, Any] = {"baseline": "slope", "scale": [1.0, 0.0]}
+RESIDUAL_DEFAULTS: dict[str, Any] = {"baseline": "slope", "scale": [1.0, 0.0],
+                                     "form": "additive"}
 #: environment constructor arguments that are the evaluator's business, not the config's
 _RENDER_ARGS = ("render_mode", "width", "height", "camera_name", "camera_id",
                 "default_camera_config")
@@ -377,8 +379,8 @@ def _pretrain(where: str, value, algo: str) -> dict[str, Any] | None:
 
 
 def _residual(where: str, value) -> dict[str, Any] | None:
-    """The residual policy's baseline and (press, slice) scales (None or False: none)."""
-    from training.residual import RESIDUAL_BASELINES
+    """The residual policy's baseline, (press, slice) scales and form (None or False: none)."""
+    from training.residual import RESIDUAL_BASELINES, RESIDUAL_FORMS
 
     if value is None or value is False:
         return None
@@ -396,7 +398,10 @@ def _residual(where: str, value) -> dict[str, Any] | None:
     if not any(scale):
         raise ValueError(f"{where}.scale must not be all zero (the policy would act on "
                          f"nothing), got {scale!r}")
-    return {"baseline": baseline, "scale": scale}
+    form = kw.get("form", RESIDUAL_DEFAULTS["form"])
+    if form not in RESIDUAL_FORMS:
+        raise ValueError(f"{where}.form must be one of {list(RESIDUAL_FORMS)}, got {form!r}")
+    return {"baseline": baseline, "scale": scale, "form": form}
 
 
 # ---------------------------------------------------------------------------- loading

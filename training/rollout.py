@@ -85,7 +85,8 @@ def make_policy_env(config: RunConfig) -> gym.Env:
         return env
     from training.residual import ResidualAction
 
-    return ResidualAction(env, config.residual["baseline"], config.residual["scale"])
+    return ResidualAction(env, config.residual["baseline"], config.residual["scale"],
+                          config.residual["form"])
 
 
 class _Baseline:
@@ -246,7 +247,8 @@ def controller_for(spec: PolicySpec | str, env: gym.Env, algo: str = "ppo",
         return policy
     from training.residual import ResidualController
 
-    return ResidualController(policy, env, residual["baseline"], residual["scale"])
+    return ResidualController(policy, env, residual["baseline"], residual["scale"],
+                              residual["form"])
 
 
 @dataclass
