@@ -50,6 +50,10 @@ __all__ = ["TissueModel", "StepResult", "Energies", "ModelState", "build_mesh",
            "ContactConvergenceError", "XI_MAX"]
 
 XI_MAX = 10.0  # cap of the slice-push ratio in the edge law (F_n = G_c / (1 + xi^2) < 1% G_c)
+#: halvings of a step whose contact iteration does not converge before the error is raised:
+#: the step's last piece may need 1/256 of a 2.5 ms step where the edge lifts off a released
+#: cut-plane node at the symmetry wall (benchmarks/stress_sim_failures.py, withdraw stream)
+CONVERGENCE_CUTS = 10
 
 
 def build_mesh(cfg: TissueConfig) -> Mesh:
@@ -860,7 +864,8 @@ class TissueModel:
         return replace(res, iterations=iters, released=released)
 
     def _advance_retry(self, dt, pose, vx, prescribed, depth) -> StepResult:
-        """_advance; if contact does not converge, cut the step in two (up to 6 times). A
+        """_advance; if contact does not converge, cut the step in two (up to
+        ``CONVERGENCE_CUTS`` times, each cut applied again to the last piece). A
         solution branch jump that persists down to 1/64 of the step is a genuine snap of the
         quasi-static path (a node passing a corner of the blade): it is then accepted and
         counted in ``snap_events``."""
@@ -881,7 +886,7 @@ class TissueModel:
                 self._jump_guard = True
             self.snap_events += 1
         except ContactConvergenceError:
-            if depth >= 6 or self.config.blade is None:
+            if depth >= CONVERGENCE_CUTS or self.config.blade is None:
                 raise
             if uP is not None:
                 self._ip.uP, self._ap.uP, self._any_prescribed = uP
