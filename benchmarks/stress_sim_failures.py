@@ -4,7 +4,7 @@ failure (``info["sim_failure"]``: FE contact not converged, non-finite state, bo
 Every episode draws its parameters by the environment's own randomization, with the blade-tissue
 friction mu drawn over ``[0, --mu-max]`` (default: its whole allowed range,
 ``RANDOMIZATION_BOUNDS["mu"]``, 0 and the frictionless check included), and runs up to
-``--steps`` periods (``terminate_on=None``: a chip or a touch does not end it) under one of two
+``--steps`` periods (``terminate_on=None``: a chip or a touch does not end it) under one of three
 action streams, seeded per episode:
 
 * ``uniform``: uniform random actions in [-1, 1]^2;
