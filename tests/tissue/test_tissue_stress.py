@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import envs.tissue.model
 from analytics.materials import DEFAULT_TISSUE, PronyMaterial
 from envs.tissue import BladeConfig, ContactConvergenceError, TissueConfig, TissueModel
 from envs.tissue.mesh import kerf_elements
@@ -147,11 +148,16 @@ def test_hold_1000_s_relaxes_and_stays_balanced():
     assert e.viscous > 0 and abs(e.balance_error) < 0.01 * e.external_work
 
 
-def test_no_silent_wrong_force_when_contact_fails():
+def test_no_silent_wrong_force_when_contact_fails(monkeypatch):
     # one Newton iteration cannot solve a first contact of the punch's 9 nodes (two could, once
-    # its corner nodes met the bottom: docs/fe_core.md section 4)
+    # its corner nodes met the bottom: docs/fe_core.md section 4); without step cutting, since
+    # pieces of 1/1024 of the step (CONVERGENCE_CUTS = 10) converge in one iteration each
+    monkeypatch.setattr(envs.tissue.model, "CONVERGENCE_CUTS", 0)
     cfg = TissueConfig(contact_max_iter=1, blade=BladeConfig(kind="punch", width=2e-3, mu=0.5))
     model = TissueModel(cfg)
-    with pytest.raises(ContactConvergenceError):
+    with pytest.raises(ContactConvergenceError) as err:
         for k in range(1, 200):
             model.step(0.01, (cfg.y_cut, 0.5e-3 * k / 20), (0.05, 0.05, 0.0))
+    # the error carries the last iterate and where it failed, not a force
+    assert {"u", "f", "gap", "residual", "pose", "nodes"} <= set(err.value.state)
+    assert err.value.state["residual"] > cfg.contact_tol * cfg.h_cut
