@@ -5,7 +5,9 @@
 # of 0.1-0.5 in log speed keeps the baseline's yield (0.91-0.94 against 0.92 without noise),
 # where 0.03 of the full press speed added takes it to 0.87
 # (benchmarks/study_exploration_noise.py). Exploration noise log_std -1.2 (0.3 in log speed);
-# the slice action is left at the baseline's (scale 0), the rest as full_residual.yaml.
+# the slice action is left at the baseline's (scale 0); learning rate 2e-4 (1e-4 learned the
+# closer stop but not the speed: docs/training.md "A speed-factor residual"); the rest as
+# full_residual.yaml.
 BladeCut-v0:
   env_kwargs:
     fidelity: train
@@ -18,7 +20,7 @@ BladeCut-v0:
   n_timesteps: 200000
   seeds: [0, 1, 2]
   residual: {baseline: slope, scale: [1.0, 0.0], form: multiplicative}
-  learning_rate: 1.0e-4
+  learning_rate: 2.0e-4
   n_steps: 1024
   batch_size: 256
   n_epochs: 5
